@@ -1,0 +1,1 @@
+//! The top-level error: an exit code and a one-paragraph message.

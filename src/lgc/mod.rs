@@ -1,0 +1,1 @@
+//! Trajectory optimisation under unknown dynamics (GPS's LGC).

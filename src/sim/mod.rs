@@ -1,0 +1,1 @@
+//! MuJoCo simulation: FFI, model/data ownership, the Meta-World-style env.
