@@ -1,1 +1,82 @@
-//! The top-level error: an exit code and a one-paragraph message.
+//! The top-level error: maps every module's error to an exit code and renders
+//! it as one paragraph (what went wrong, where, what to do).
+//!
+//! Exit codes: 2 for usage and configuration errors (bad flags, workflow or
+//! scene problems the user fixes by editing a file), 1 for a run that failed.
+
+use std::path::PathBuf;
+
+use crate::sim::SimError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A bad command line.
+    #[error("{0}")]
+    Usage(String),
+    /// clap's own message: a usage error, or the help and version texts.
+    #[error("{0}")]
+    Clap(#[from] clap::Error),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A run that started but could not finish.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl Error {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Usage(_) => 2,
+            Error::Clap(e) => match e.kind() {
+                clap::error::ErrorKind::DisplayHelp
+                | clap::error::ErrorKind::DisplayVersion
+                | clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => 0,
+                _ => 2,
+            },
+            Error::Sim(e) => match e {
+                SimError::SceneNotFound { .. }
+                | SimError::SceneCompile { .. }
+                | SimError::MissingName { .. }
+                | SimError::NotMocap { .. }
+                | SimError::NoTcpSites { .. } => 2,
+                SimError::NonFiniteAction { .. }
+                | SimError::EpisodeOver { .. }
+                | SimError::NotReset
+                | SimError::Unstable { .. } => 1,
+            },
+            Error::Io { .. } | Error::Failed(_) => 1,
+        }
+    }
+
+    /// The message with a hint of what to do, as printed by `crto`.
+    pub fn render(&self) -> String {
+        let hint = match self {
+            Error::Sim(SimError::SceneNotFound { .. }) => Some(
+                "check the path (relative paths in a workflow are resolved against the file that sets them)",
+            ),
+            Error::Sim(SimError::SceneCompile { .. }) => {
+                Some("fix the MJCF at the line MuJoCo names")
+            }
+            Error::Sim(SimError::MissingName { .. }) => {
+                Some("add the missing element to the scene or name one it has")
+            }
+            Error::Sim(SimError::Unstable { .. }) => {
+                Some("smaller actions or a smaller timestep usually help")
+            }
+            _ => None,
+        };
+        if let Error::Clap(e) = self {
+            return e.render().to_string().trim_end().to_owned();
+        }
+        match hint {
+            Some(hint) => format!("error: {self}; {hint}"),
+            None => format!("error: {self}"),
+        }
+    }
+}

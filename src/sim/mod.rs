@@ -1,1 +1,56 @@
-//! MuJoCo simulation: FFI, model/data ownership, the Meta-World-style env.
+//! MuJoCo simulation: FFI, model/data ownership, tasks and the
+//! Meta-World-style env.
+//!
+//! Owns every `unsafe` of crto (in `ffi` and `model`). Knows nothing of
+//! LLMs, the optimiser, the runner or the UI.
+
+mod env;
+mod expert;
+mod ffi;
+mod model;
+mod task;
+
+use std::path::PathBuf;
+
+pub use env::{ACTION_SCALE, ARM_JOINTS, Action, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS};
+pub use expert::expert_action;
+pub use model::{Data, Model, ObjKind, Warning, mujoco_version};
+pub use task::{GoalAxis, HAND_HIGH, HAND_LOW, TaskKind, TaskSpec};
+
+/// What can go wrong in the simulator layer.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("scene file {} not found", path.display())]
+    SceneNotFound { path: PathBuf },
+    #[error("scene {} does not compile: {message}", path.display())]
+    SceneCompile { path: PathBuf, message: String },
+    #[error(
+        "scene {} has no {kind} named `{name}`; it defines: {}",
+        path.display(),
+        if available.is_empty() { "none".to_owned() } else { available.join(", ") }
+    )]
+    MissingName {
+        path: PathBuf,
+        kind: &'static str,
+        name: String,
+        available: Vec<String>,
+    },
+    #[error("body `{body}` in scene {} is not a mocap body (add mocap=\"true\")", path.display())]
+    NotMocap { path: PathBuf, body: String },
+    #[error("task {task} names no TCP site")]
+    NoTcpSites { task: String },
+    #[error(
+        "action {action:?} at step {step} has a non-finite value at index {index}; it was not applied"
+    )]
+    NonFiniteAction {
+        step: usize,
+        index: usize,
+        action: [f64; 4],
+    },
+    #[error("the episode is over: all {horizon} steps were taken; reset first")]
+    EpisodeOver { horizon: usize },
+    #[error("step called before reset")]
+    NotReset,
+    #[error("the simulation became unstable at step {step} (MuJoCo reported bad accelerations)")]
+    Unstable { step: usize },
+}

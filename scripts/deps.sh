@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Installs what crto needs to build on Debian 12, once: MuJoCo 2.2.2
+# (libmujoco-dev) and libclang (bindgen generates the MuJoCo bindings from
+# its headers). Safe to run again: it installs nothing already there.
+set -euo pipefail
+
+packages=(libmujoco-dev libclang-dev pkg-config)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  echo "crto: installing ${missing[*]}" >&2
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+command -v cargo >/dev/null || {
+  echo "crto: cargo not found; install Rust from https://rustup.rs and run this again" >&2
+  exit 1
+}
