@@ -7,4 +7,6 @@
 pub mod cli;
 pub mod error;
 pub mod lgc;
+pub mod report;
+pub mod runner;
 pub mod sim;

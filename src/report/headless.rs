@@ -1,0 +1,152 @@
+//! The headless reporter: turns the run's events into human progress lines
+//! on stderr (with a progress bar when stderr is a terminal) and, with
+//! `--json`, one JSON object per event on stdout, the last being the summary.
+
+use std::io::Write;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::runner::{EventSink, IterationMetrics, RunEvent, RunEventKind, RunSummary};
+
+pub struct Headless<W: Write, J: Write> {
+    /// Human lines (stderr in the CLI).
+    human: W,
+    /// JSON lines (stdout in the CLI with `--json`).
+    json: Option<J>,
+    bar: Option<ProgressBar>,
+    rollouts_done: u64,
+    planned_iterations: usize,
+}
+
+impl<W: Write, J: Write> Headless<W, J> {
+    /// `progress_bar` draws a bar on stderr; pass it only when stderr is a
+    /// terminal.
+    pub fn new(human: W, json: Option<J>, progress_bar: bool) -> Self {
+        let bar = progress_bar.then(|| {
+            let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+            bar.set_style(
+                ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} rollouts {msg}")
+                    .expect("the template is valid"),
+            );
+            bar
+        });
+        Headless {
+            human,
+            json,
+            bar,
+            rollouts_done: 0,
+            planned_iterations: 0,
+        }
+    }
+
+    fn say(&mut self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(line),
+            None => {
+                // A closed stderr must not stop the run.
+                let _ = writeln!(self.human, "{line}");
+            }
+        }
+    }
+}
+
+/// One line per iteration, e.g.
+/// `iter  3/15  success 0.60  goalDist 0.0340  reachDist 0.0120  cost 812.4  eta 1.2e-3  kl 11.9/12.0  step 1.00  [sim 0.41s fit 0.05s opt 0.02s]`
+pub fn iteration_line(m: &IterationMetrics, planned: usize) -> String {
+    format!(
+        "iter {:>2}/{planned}  success {:.2}  goalDist {:.4}  reachDist {:.4}  cost {:.1}  eta {:.1e}  kl {:.1}/{:.1}  step {:.2}  [sim {:.2}s fit {:.2}s opt {:.2}s]",
+        m.iteration,
+        m.success_rate,
+        m.mean_final_goal_dist,
+        m.mean_final_reach_dist,
+        m.sample_cost,
+        m.eta,
+        m.kl,
+        m.kl_target,
+        m.step_mult,
+        m.simulate_s,
+        m.fit_s,
+        m.optimize_s,
+    )
+}
+
+pub fn summary_line(s: &RunSummary) -> String {
+    let rate = |r: Option<f64>| r.map_or("-".to_owned(), |r| format!("{r:.2}"));
+    let dist = |d: Option<f64>| d.map_or("-".to_owned(), |d| format!("{d:.4}"));
+    let mut line = format!(
+        "{}: {} after {}/{} iterations in {:.1}s; success rate {} (best {}), goalDist {}, reachDist {}; run directory {}",
+        s.name,
+        s.outcome.label(),
+        s.iterations_completed,
+        s.iterations_planned,
+        s.wall_s,
+        rate(s.final_success_rate),
+        rate(s.best_success_rate),
+        dist(s.final_goal_dist),
+        dist(s.final_reach_dist),
+        s.run_dir,
+    );
+    if let crate::runner::RunOutcome::Failed { message } = &s.outcome {
+        line.push_str(&format!("\nerror: {message}"));
+    }
+    line
+}
+
+impl<W: Write, J: Write> EventSink for Headless<W, J> {
+    fn emit(&mut self, event: &RunEvent) {
+        if let Some(json) = &mut self.json {
+            let line = serde_json::to_string(event).expect("events serialise");
+            let _ = writeln!(json, "{line}").and_then(|()| json.flush());
+        }
+        match &event.event {
+            RunEventKind::RunStarted {
+                name,
+                method,
+                task,
+                seed,
+                iterations,
+                samples,
+                run_dir,
+                resumed_after,
+                ..
+            } => {
+                self.planned_iterations = *iterations;
+                if let Some(bar) = &self.bar {
+                    bar.set_length((iterations * samples) as u64);
+                    if let Some(k) = resumed_after {
+                        self.rollouts_done = (k * samples) as u64;
+                        bar.set_position(self.rollouts_done);
+                    }
+                }
+                let resumed = resumed_after
+                    .map(|k| format!(", resumed after iteration {k}"))
+                    .unwrap_or_default();
+                self.say(&format!(
+                    "crto: {name} ({method} on {task}, seed {seed}, {iterations} iterations x {samples} rollouts{resumed}) -> {run_dir}"
+                ));
+            }
+            RunEventKind::RolloutFinished { .. } => {
+                self.rollouts_done += 1;
+                if let Some(bar) = &self.bar {
+                    bar.set_position(self.rollouts_done);
+                }
+            }
+            RunEventKind::IterationFinished(m) => {
+                let line = iteration_line(m, self.planned_iterations);
+                if let Some(bar) = &self.bar {
+                    bar.set_message(format!("success {:.2} goalDist {:.4}", m.success_rate, m.mean_final_goal_dist));
+                }
+                self.say(&line);
+            }
+            RunEventKind::RunFinished(summary) => {
+                if let Some(bar) = self.bar.take() {
+                    bar.finish_and_clear();
+                }
+                let line = summary_line(summary);
+                self.say(&line);
+            }
+            RunEventKind::StepTaken { .. } => {}
+        }
+    }
+}
+

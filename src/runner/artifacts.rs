@@ -1,0 +1,290 @@
+//! The run directory, written as the run goes so that a kill at any moment
+//! leaves every file parseable (DESIGN.md section 7):
+//!
+//! ```text
+//! runs/<name>/<timestamp>-s<seed>/
+//!   workflow.toml        the fully resolved workflow
+//!   events.jsonl         every RunEvent, one JSON object a line
+//!   memory.jsonl         every transition (x, u, x', feedback)
+//!   iterations.csv       one row of IterationMetrics per iteration
+//!   controller.json      the latest controller
+//!   checkpoint/iter-NNNN.json   optimiser state after iteration NNNN (for --resume)
+//!   summary.json         the outcome (rewritten at the end)
+//! ```
+//!
+//! JSONL and CSV lines are built whole in memory, written with one call and
+//! flushed; JSON files are written to a temporary name and renamed, so a
+//! reader never sees half a file.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use super::events::{IterationMetrics, RunEvent};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ArtifactError {
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{} is not a crto run directory (no {missing})", path.display())]
+    NotARun { path: PathBuf, missing: &'static str },
+    #[error("{} has no completed iteration to resume from (checkpoint/ is empty)", path.display())]
+    NothingToResume { path: PathBuf },
+    #[error("cannot read {}: {message}", path.display())]
+    Corrupt { path: PathBuf, message: String },
+}
+
+fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> ArtifactError {
+    let path = path.to_path_buf();
+    move |source| ArtifactError::Io {
+        action,
+        path,
+        source,
+    }
+}
+
+/// An append-only line file: each line is written whole and flushed.
+struct LineFile {
+    file: File,
+    path: PathBuf,
+}
+
+impl LineFile {
+    fn open(path: PathBuf) -> Result<LineFile, ArtifactError> {
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io("open", &path))?;
+        Ok(LineFile { file, path })
+    }
+
+    fn append(&mut self, line: &str) -> Result<(), ArtifactError> {
+        debug_assert!(!line.contains('\n'));
+        let mut buf = String::with_capacity(line.len() + 1);
+        buf.push_str(line);
+        buf.push('\n');
+        self.file
+            .write_all(buf.as_bytes())
+            .and_then(|()| self.file.flush())
+            .map_err(io("append to", &self.path))
+    }
+}
+
+/// A run directory being written.
+pub struct RunDir {
+    root: PathBuf,
+    events: LineFile,
+    memory: LineFile,
+    iterations: LineFile,
+}
+
+pub const WORKFLOW_FILE: &str = "workflow.toml";
+pub const EVENTS_FILE: &str = "events.jsonl";
+pub const MEMORY_FILE: &str = "memory.jsonl";
+pub const ITERATIONS_FILE: &str = "iterations.csv";
+pub const CONTROLLER_FILE: &str = "controller.json";
+pub const SUMMARY_FILE: &str = "summary.json";
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+
+impl RunDir {
+    /// Creates `<out>/<name>/<timestamp>-s<seed>/` (with a numeric suffix if
+    /// two runs start in the same second) and writes the resolved workflow.
+    pub fn create(
+        out: &Path,
+        name: &str,
+        seed: u64,
+        workflow_toml: &str,
+    ) -> Result<RunDir, ArtifactError> {
+        let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
+        let parent = out.join(name);
+        fs::create_dir_all(&parent).map_err(io("create", &parent))?;
+        let mut root = parent.join(format!("{stamp}-s{seed}"));
+        let mut n = 1;
+        while root.exists() {
+            n += 1;
+            root = parent.join(format!("{stamp}-s{seed}-{n}"));
+        }
+        fs::create_dir(&root).map_err(io("create", &root))?;
+        let checkpoints = root.join(CHECKPOINT_DIR);
+        fs::create_dir(&checkpoints).map_err(io("create", &checkpoints))?;
+        write_atomic(&root.join(WORKFLOW_FILE), workflow_toml.as_bytes())?;
+        let mut dir = RunDir::open_files(root)?;
+        dir.write_csv_header()?;
+        Ok(dir)
+    }
+
+    /// Opens an existing run directory to continue it (`--resume`): keeps
+    /// the rows of iterations up to `keep_iterations` and appends after them.
+    pub fn reopen(root: &Path, keep_iterations: usize) -> Result<RunDir, ArtifactError> {
+        for (file, missing) in [
+            (WORKFLOW_FILE, "workflow.toml"),
+            (EVENTS_FILE, "events.jsonl"),
+        ] {
+            if !root.join(file).is_file() {
+                return Err(ArtifactError::NotARun {
+                    path: root.to_path_buf(),
+                    missing,
+                });
+            }
+        }
+        // Rows of iterations that ran after the checkpoint are dropped: the
+        // resumed run writes them again.
+        let csv = root.join(ITERATIONS_FILE);
+        if csv.is_file() {
+            let text = fs::read_to_string(&csv).map_err(io("read", &csv))?;
+            let kept: Vec<&str> = text
+                .lines()
+                .take(keep_iterations + 1)
+                .filter(|l| !l.is_empty())
+                .collect();
+            let mut body = kept.join("\n");
+            body.push('\n');
+            write_atomic(&csv, body.as_bytes())?;
+        }
+        let mut dir = RunDir::open_files(root.to_path_buf())?;
+        if !csv.is_file() || fs::metadata(&csv).map(|m| m.len()).unwrap_or(0) == 0 {
+            dir.write_csv_header()?;
+        }
+        Ok(dir)
+    }
+
+    fn open_files(root: PathBuf) -> Result<RunDir, ArtifactError> {
+        Ok(RunDir {
+            events: LineFile::open(root.join(EVENTS_FILE))?,
+            memory: LineFile::open(root.join(MEMORY_FILE))?,
+            iterations: LineFile::open(root.join(ITERATIONS_FILE))?,
+            root,
+        })
+    }
+
+    fn write_csv_header(&mut self) -> Result<(), ArtifactError> {
+        self.iterations
+            .append(&IterationMetrics::CSV_HEADER.join(","))
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn append_event(&mut self, event: &RunEvent) -> Result<(), ArtifactError> {
+        let line = serde_json::to_string(event).expect("events serialise");
+        self.events.append(&line)
+    }
+
+    pub fn append_memory(&mut self, record: &impl Serialize) -> Result<(), ArtifactError> {
+        let line = serde_json::to_string(record).expect("memory records serialise");
+        self.memory.append(&line)
+    }
+
+    pub fn append_iteration(&mut self, m: &IterationMetrics) -> Result<(), ArtifactError> {
+        let fields = [
+            m.iteration as f64,
+            m.mean_final_reach_dist,
+            m.mean_final_goal_dist,
+            m.success_rate,
+            m.sample_cost,
+            m.expected_cost,
+            m.eta,
+            m.kl,
+            m.kl_target,
+            m.step_mult,
+            m.simulate_s,
+            m.fit_s,
+            m.optimize_s,
+        ];
+        let line: Vec<String> = fields.iter().map(|v| format!("{v}")).collect();
+        self.iterations.append(&line.join(","))
+    }
+
+    pub fn write_json(&self, file: &str, value: &impl Serialize) -> Result<(), ArtifactError> {
+        let text = serde_json::to_string_pretty(value).expect("artifacts serialise");
+        write_atomic(&self.root.join(file), text.as_bytes())
+    }
+
+    /// Saves the optimiser state after an iteration (1-based).
+    pub fn write_checkpoint(
+        &self,
+        iteration: usize,
+        value: &impl Serialize,
+    ) -> Result<(), ArtifactError> {
+        // Compact: checkpoints hold the GMM and the dynamics, and are
+        // written every iteration.
+        let text = serde_json::to_string(value).expect("checkpoints serialise");
+        let path = self.root.join(CHECKPOINT_DIR).join(checkpoint_name(iteration));
+        write_atomic(&path, text.as_bytes())
+    }
+}
+
+fn checkpoint_name(iteration: usize) -> String {
+    format!("iter-{iteration:04}.json")
+}
+
+/// The last checkpoint of a run directory: its iteration and contents.
+pub fn latest_checkpoint<T: DeserializeOwned>(root: &Path) -> Result<(usize, T), ArtifactError> {
+    let dir = root.join(CHECKPOINT_DIR);
+    let entries = fs::read_dir(&dir).map_err(|_| ArtifactError::NotARun {
+        path: root.to_path_buf(),
+        missing: "checkpoint/",
+    })?;
+    let mut best: Option<(usize, PathBuf)> = None;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(n) = name
+            .strip_prefix("iter-")
+            .and_then(|s| s.strip_suffix(".json"))
+            .and_then(|s| s.parse::<usize>().ok())
+        else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|(b, _)| n > *b) {
+            best = Some((n, entry.path()));
+        }
+    }
+    let (n, path) = best.ok_or_else(|| ArtifactError::NothingToResume {
+        path: root.to_path_buf(),
+    })?;
+    Ok((n, read_json(&path)?))
+}
+
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
+    let text = fs::read_to_string(path).map_err(io("read", path))?;
+    serde_json::from_str(&text).map_err(|e| ArtifactError::Corrupt {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Reads a JSONL file; a last line cut short by a kill is skipped.
+pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, ArtifactError> {
+    let file = File::open(path).map_err(io("read", path))?;
+    let mut out = Vec::new();
+    for (i, line) in BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(io("read", path))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        out.push(serde_json::from_str(&line).map_err(|e| ArtifactError::Corrupt {
+            path: path.to_path_buf(),
+            message: format!("line {}: {e}", i + 1),
+        })?);
+    }
+    Ok(out)
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ArtifactError> {
+    let tmp = path.with_extension("tmp");
+    let mut file = File::create(&tmp).map_err(io("write", &tmp))?;
+    file.write_all(bytes)
+        .and_then(|()| file.flush())
+        .map_err(io("write", &tmp))?;
+    drop(file);
+    fs::rename(&tmp, path).map_err(io("write", path))
+}

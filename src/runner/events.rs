@@ -1,0 +1,180 @@
+//! The typed event stream of a run.
+//!
+//! The runner emits every event once: it appends it to the run directory's
+//! `events.jsonl` and hands it to a sink (the headless reporter, the terminal
+//! UI). Consumers never touch runner state, so a slow one loses nothing.
+
+use serde::{Deserialize, Serialize};
+
+/// One event: when it happened (seconds since the run started) and what.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunEvent {
+    pub elapsed_s: f64,
+    pub event: RunEventKind,
+}
+
+/// Which part of a run a step belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// The LLM controls the arm (LCCT, and the first phase of CRTO).
+    Llm,
+    /// A rollout of the linear-Gaussian controller.
+    Lqr,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum RunOutcome {
+    /// Every iteration ran.
+    Completed,
+    /// Stopped by the user (Ctrl-C, `q`) after the rollouts in flight.
+    Interrupted,
+    /// An error stopped the run; the run directory holds what was done.
+    Failed { message: String },
+}
+
+impl RunOutcome {
+    pub fn label(&self) -> &'static str {
+        match self {
+            RunOutcome::Completed => "completed",
+            RunOutcome::Interrupted => "interrupted",
+            RunOutcome::Failed { .. } => "failed",
+        }
+    }
+}
+
+/// The metrics of one optimiser iteration (DESIGN.md section 6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationMetrics {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// Mean over the N rollouts of the last step's reachDist (m).
+    pub mean_final_reach_dist: f64,
+    /// Mean over the N rollouts of the last step's goalDist (m).
+    pub mean_final_goal_dist: f64,
+    /// Share of the rollouts that reached success at any step.
+    pub success_rate: f64,
+    /// Mean cost of the sampled rollouts (eq. 11 summed over the horizon).
+    pub sample_cost: f64,
+    /// The optimiser's Laplace estimate of the new controller's cost.
+    pub expected_cost: f64,
+    /// KL multiplier found by the eta search.
+    pub eta: f64,
+    /// KL between the new and the sampling controller, and its target.
+    pub kl: f64,
+    pub kl_target: f64,
+    /// Step-size multiplier after adaptation.
+    pub step_mult: f64,
+    /// Wall time of this iteration, split (s).
+    pub simulate_s: f64,
+    pub fit_s: f64,
+    pub optimize_s: f64,
+}
+
+impl IterationMetrics {
+    /// The column names of `iterations.csv`, in order.
+    pub const CSV_HEADER: [&'static str; 13] = [
+        "iteration",
+        "mean_final_reach_dist",
+        "mean_final_goal_dist",
+        "success_rate",
+        "sample_cost",
+        "expected_cost",
+        "eta",
+        "kl",
+        "kl_target",
+        "step_mult",
+        "simulate_s",
+        "fit_s",
+        "optimize_s",
+    ];
+}
+
+/// The final word of a run, also written as `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub name: String,
+    pub method: String,
+    pub task: String,
+    pub seed: u64,
+    #[serde(flatten)]
+    pub outcome: RunOutcome,
+    pub iterations_completed: usize,
+    pub iterations_planned: usize,
+    /// Success rate of the last completed iteration.
+    pub final_success_rate: Option<f64>,
+    pub best_success_rate: Option<f64>,
+    pub final_goal_dist: Option<f64>,
+    pub final_reach_dist: Option<f64>,
+    /// First iteration whose success rate reached the run's target
+    /// (`--require-success`, else 0.9).
+    pub first_iteration_at_target: Option<usize>,
+    pub wall_s: f64,
+    pub run_dir: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum RunEventKind {
+    RunStarted {
+        name: String,
+        method: String,
+        task: String,
+        seed: u64,
+        horizon: usize,
+        iterations: usize,
+        samples: usize,
+        run_dir: String,
+        /// The iteration a resumed run continues after.
+        resumed_after: Option<usize>,
+    },
+    StepTaken {
+        phase: Phase,
+        /// 1-based optimiser iteration (none in the LLM phase).
+        iteration: Option<usize>,
+        rollout: usize,
+        /// 1-based step within the rollout.
+        step: usize,
+        action: [f64; 4],
+        reward: f64,
+        reach_dist: f64,
+        goal_dist: f64,
+        success: bool,
+    },
+    RolloutFinished {
+        phase: Phase,
+        iteration: Option<usize>,
+        rollout: usize,
+        success: bool,
+        first_success_step: Option<usize>,
+        final_reach_dist: f64,
+        final_goal_dist: f64,
+        cost: f64,
+    },
+    IterationFinished(IterationMetrics),
+    RunFinished(RunSummary),
+}
+
+/// Where events go besides the run directory.
+pub trait EventSink {
+    fn emit(&mut self, event: &RunEvent);
+}
+
+/// A sink that drops events (a run without a reporter).
+pub struct NoSink;
+
+impl EventSink for NoSink {
+    fn emit(&mut self, _event: &RunEvent) {}
+}
+
+/// A sink that keeps every event (for tests and tools).
+#[derive(Default)]
+pub struct CollectSink(pub Vec<RunEvent>);
+
+impl EventSink for CollectSink {
+    fn emit(&mut self, event: &RunEvent) {
+        self.0.push(event.clone());
+    }
+}
