@@ -1,0 +1,331 @@
+//! One LGC iteration as one call: [`Lgc::iterate`] updates the GMM prior, fits
+//! the dynamics and the initial state, expands the cost, adapts the step size
+//! and runs the η search (GPS's `AlgorithmTrajOpt.iteration`, GPS-SPEC §0, §e).
+//!
+//! Owns the state carried between iterations (prior buffer and mixture, η,
+//! step multiplier, previous model and controller). The loop that calls it,
+//! sampling, termination and checkpoint files belong to the caller; `Lgc`
+//! serialises with serde so a checkpoint restores it exactly.
+
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use super::controller::LinearGaussianController;
+use super::cost::{CostSum, QuadraticCostModel};
+use super::dynamics::{InitialState, LinearDynamics};
+use super::error::LgcError;
+use super::gmm::{GmmPrior, GmmPriorConfig};
+use super::lqr::{self, EtaSearchConfig};
+use super::sample::{SampleSet, Trajectory};
+
+/// Which dynamics prior the regression uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PriorKind {
+    /// plain regularised regression (GPS's `DynamicsLR`)
+    None,
+    /// NIW prior from a GMM over recent transitions (GPS's `DynamicsLRPrior` + `DynamicsPriorGMM`)
+    #[default]
+    Gmm,
+}
+
+/// Settings of the LGC optimiser; defaults are GPS's (`algorithm/config.py`, mjc_example).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LgcConfig {
+    /// per-step KL bound; the total bound is ε = kl_step · step_mult · T
+    pub kl_step: f64,
+    pub min_step_mult: f64,
+    pub max_step_mult: f64,
+    /// floor on the per-dimension variance of x_0
+    pub initial_state_var: f64,
+    /// λ added to S_aa in the dynamics regression
+    pub regularization: f64,
+    pub initial_eta: f64,
+    pub prior: PriorKind,
+    pub gmm: GmmPriorConfig,
+    pub eta_search: EtaSearchConfig,
+}
+
+impl Default for LgcConfig {
+    fn default() -> Self {
+        Self {
+            kl_step: 0.2,
+            min_step_mult: 0.01,
+            max_step_mult: 10.0,
+            initial_state_var: 1e-6,
+            regularization: 1e-6,
+            initial_eta: 1.0,
+            prior: PriorKind::Gmm,
+            gmm: GmmPriorConfig::default(),
+            eta_search: EtaSearchConfig::default(),
+        }
+    }
+}
+
+/// What was fitted at one iteration: dynamics, initial state and quadratic cost model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FittedModel {
+    pub dynamics: LinearDynamics,
+    pub initial_state: InitialState,
+    pub cost: QuadraticCostModel,
+}
+
+impl FittedModel {
+    /// J(π | this model), the Laplace estimate of GPS-SPEC §c.
+    pub fn estimate_cost(&self, controller: &LinearGaussianController) -> f64 {
+        lqr::estimate_cost(controller, &self.dynamics, &self.initial_state, &self.cost)
+    }
+}
+
+/// Wall-clock time of each part of an iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct IterationTimings {
+    /// buffer update and EM
+    pub gmm: Duration,
+    /// per-step priors, regression and initial-state fit
+    pub dynamics: Duration,
+    /// cost expansion and step-size adaptation
+    pub cost: Duration,
+    /// η search with its backward and forward passes
+    pub eta_search: Duration,
+}
+
+impl IterationTimings {
+    pub fn total(&self) -> Duration {
+        self.gmm + self.dynamics + self.cost + self.eta_search
+    }
+}
+
+/// The outcome of one [`Lgc::iterate`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationReport {
+    /// 0-based iteration index
+    pub iteration: usize,
+    /// the new controller, which should draw the next samples
+    pub controller: LinearGaussianController,
+    pub eta: f64,
+    /// achieved KL(π_new ‖ π_old), summed over t
+    pub kl: f64,
+    /// ε = kl_step · step_mult · T
+    pub kl_target: f64,
+    /// |KL − ε| < 0.1 ε
+    pub kl_converged: bool,
+    /// the step multiplier used for ε
+    pub step_mult: f64,
+    /// J_prev − J_pred (from the second iteration on)
+    pub predicted_improvement: Option<f64>,
+    /// J_prev − J_act (from the second iteration on)
+    pub actual_improvement: Option<f64>,
+    /// Laplace estimate of the sampling controller under the new model (J_act)
+    pub sampled_expected_cost: f64,
+    /// Laplace estimate of the new controller under the new model
+    pub expected_cost: f64,
+    /// mean over samples of Σ_t ℓ_t (Monte-Carlo cost of the samples)
+    pub sample_cost: f64,
+    pub backward_passes: usize,
+    pub em_iterations: usize,
+    pub timings: IterationTimings,
+}
+
+/// The LGC optimiser's state between iterations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Lgc {
+    config: LgcConfig,
+    cost: CostSum,
+    /// the controller that draws the next samples
+    controller: LinearGaussianController,
+    prior: GmmPrior,
+    eta: f64,
+    step_mult: f64,
+    iteration: usize,
+    /// the model fitted at the previous iteration and the controller that drew its samples
+    previous: Option<(FittedModel, LinearGaussianController)>,
+    /// the model fitted at the latest iteration
+    latest: Option<FittedModel>,
+}
+
+impl Lgc {
+    /// Starts from `controller` (e.g. `init_pd`/`init_lqr`) with η = initial_eta and step_mult = 1.
+    pub fn new(config: LgcConfig, controller: LinearGaussianController, cost: CostSum) -> Self {
+        Self {
+            prior: GmmPrior::new(config.gmm.clone()),
+            eta: config.initial_eta,
+            step_mult: 1.0,
+            iteration: 0,
+            previous: None,
+            latest: None,
+            config,
+            cost,
+            controller,
+        }
+    }
+
+    /// The controller that should draw the next samples.
+    pub fn controller(&self) -> &LinearGaussianController {
+        &self.controller
+    }
+
+    pub fn config(&self) -> &LgcConfig {
+        &self.config
+    }
+
+    pub fn eta(&self) -> f64 {
+        self.eta
+    }
+
+    pub fn step_mult(&self) -> f64 {
+        self.step_mult
+    }
+
+    /// Iterations completed.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// The dynamics, initial state and cost model fitted at the latest iteration.
+    pub fn latest_model(&self) -> Option<&FittedModel> {
+        self.latest.as_ref()
+    }
+
+    pub fn prior(&self) -> &GmmPrior {
+        &self.prior
+    }
+
+    /// Feeds the GMM prior extra trajectories (any horizon, e.g. an LLM phase);
+    /// they enter the buffer before the next iteration's batch.
+    pub fn add_prior_trajectories<'a>(
+        &mut self,
+        trajectories: impl IntoIterator<Item = &'a Trajectory>,
+    ) {
+        self.prior.add_trajectories(trajectories);
+    }
+
+    /// Feeds the GMM prior loose transitions (x, u, x') as one buffer entry.
+    pub fn add_prior_transitions(
+        &mut self,
+        transitions: &[(
+            nalgebra::DVector<f64>,
+            nalgebra::DVector<f64>,
+            nalgebra::DVector<f64>,
+        )],
+    ) {
+        self.prior.add_transitions(transitions);
+    }
+
+    fn check_shapes(&self, samples: &SampleSet) -> Result<(), LgcError> {
+        let c = &self.controller;
+        if (samples.horizon(), samples.nx(), samples.nu()) != (c.horizon(), c.nx(), c.nu()) {
+            return Err(LgcError::Shape {
+                what: "samples against the controller",
+                expected: format!("T {}, nx {}, nu {}", c.horizon(), c.nx(), c.nu()),
+                got: format!(
+                    "T {}, nx {}, nu {}",
+                    samples.horizon(),
+                    samples.nx(),
+                    samples.nu()
+                ),
+            });
+        }
+        if samples.len() < 2 {
+            return Err(LgcError::TooFewSamples {
+                needed: 2,
+                got: samples.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// One GPS iteration on samples drawn with [`Lgc::controller`]. On error the
+    /// state is left as it was.
+    ///
+    /// Step adaptation (from the second iteration): `J_prev = J(π_prev | prev)`,
+    /// `J_pred = J(π_cur | prev)`, `J_act = J(π_cur | cur)`; `mult = pred/(2 max(1e-4, pred − act))`
+    /// clipped to [0.1, 5] (hard-coded in GPS), then `step_mult ← clip(mult·step_mult, min, max)`.
+    pub fn iterate(&mut self, samples: &SampleSet) -> Result<IterationReport, LgcError> {
+        self.check_shapes(samples)?;
+        let mut timings = IterationTimings::default();
+        let clock = Instant::now();
+        let mut prior = self.prior.clone();
+        let mut em_iterations = 0;
+        if self.config.prior == PriorKind::Gmm {
+            prior.add_trajectories(samples.trajectories());
+            em_iterations = prior.update()?;
+        }
+        timings.gmm = clock.elapsed();
+
+        let clock = Instant::now();
+        let (step_priors, x0_prior) = match self.config.prior {
+            PriorKind::Gmm => (Some(prior.eval(samples)?), prior.initial_state()),
+            PriorKind::None => (None, None),
+        };
+        let dynamics =
+            LinearDynamics::fit(samples, step_priors.as_deref(), self.config.regularization)?;
+        let initial_state =
+            InitialState::fit(samples, self.config.initial_state_var, x0_prior.as_ref());
+        timings.dynamics = clock.elapsed();
+
+        let clock = Instant::now();
+        let (cost, raw) = QuadraticCostModel::expand(&self.cost, samples);
+        let model = FittedModel {
+            dynamics,
+            initial_state,
+            cost,
+        };
+        let sampled_expected_cost = model.estimate_cost(&self.controller);
+        let mut step_mult = self.step_mult;
+        let (mut predicted, mut actual) = (None, None);
+        if let Some((prev_model, prev_controller)) = &self.previous {
+            let j_prev = prev_model.estimate_cost(prev_controller);
+            let j_pred = prev_model.estimate_cost(&self.controller);
+            let (pred, act) = (j_prev - j_pred, j_prev - sampled_expected_cost);
+            let mult = (pred / (2.0 * (pred - act).max(1e-4))).clamp(0.1, 5.0);
+            step_mult =
+                (mult * step_mult).clamp(self.config.min_step_mult, self.config.max_step_mult);
+            predicted = Some(pred);
+            actual = Some(act);
+        }
+        timings.cost = clock.elapsed();
+
+        let clock = Instant::now();
+        let target = self.config.kl_step * step_mult * samples.horizon() as f64;
+        let outcome = lqr::eta_search(
+            &model.dynamics,
+            &model.initial_state,
+            &model.cost,
+            &self.controller,
+            self.eta,
+            target,
+            &self.config.eta_search,
+        )?;
+        let expected_cost = model.estimate_cost(&outcome.controller);
+        timings.eta_search = clock.elapsed();
+
+        let report = IterationReport {
+            iteration: self.iteration,
+            controller: outcome.controller.clone(),
+            eta: outcome.eta,
+            kl: outcome.kl,
+            kl_target: target,
+            kl_converged: outcome.converged,
+            step_mult,
+            predicted_improvement: predicted,
+            actual_improvement: actual,
+            sampled_expected_cost,
+            expected_cost,
+            sample_cost: raw.iter().map(|c| c.iter().sum::<f64>()).sum::<f64>() / raw.len() as f64,
+            backward_passes: outcome.backward_passes,
+            em_iterations,
+            timings,
+        };
+        let sampler = std::mem::replace(&mut self.controller, outcome.controller);
+        self.previous = Some((model.clone(), sampler));
+        self.latest = Some(model);
+        self.prior = prior;
+        self.eta = outcome.eta;
+        self.step_mult = step_mult;
+        self.iteration += 1;
+        Ok(report)
+    }
+}

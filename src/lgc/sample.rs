@@ -1,0 +1,106 @@
+//! Sample containers: a trajectory of states and actions, and a set of them.
+//!
+//! Owns no algorithm; it only checks shapes. A trajectory of `horizon` steps
+//! holds `x_0..x_{T-1}` and `u_0..u_{T-1}` (the final action is kept, as GPS
+//! does, because the cost charges it).
+
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+
+use super::error::LgcError;
+
+/// One rollout: `states[t]` is x_t (nx), `actions[t]` is u_t (nu), t = 0..T-1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    pub states: Vec<DVector<f64>>,
+    pub actions: Vec<DVector<f64>>,
+}
+
+impl Trajectory {
+    /// Builds a trajectory, checking that states and actions align and have consistent sizes.
+    pub fn new(states: Vec<DVector<f64>>, actions: Vec<DVector<f64>>) -> Result<Self, LgcError> {
+        if states.len() != actions.len() || states.is_empty() {
+            return Err(LgcError::Shape {
+                what: "trajectory length",
+                expected: format!("{} actions (one per state, at least one)", states.len()),
+                got: format!("{} actions", actions.len()),
+            });
+        }
+        let nx = states[0].len();
+        let nu = actions[0].len();
+        if states.iter().any(|x| x.len() != nx) || actions.iter().any(|u| u.len() != nu) {
+            return Err(LgcError::Shape {
+                what: "trajectory entries",
+                expected: format!("states of {nx}, actions of {nu}"),
+                got: "entries of varying size".into(),
+            });
+        }
+        Ok(Self { states, actions })
+    }
+
+    /// Number of steps T.
+    pub fn horizon(&self) -> usize {
+        self.states.len()
+    }
+
+    /// State dimension nx.
+    pub fn nx(&self) -> usize {
+        self.states[0].len()
+    }
+
+    /// Action dimension nu.
+    pub fn nu(&self) -> usize {
+        self.actions[0].len()
+    }
+}
+
+/// N trajectories of the same horizon, nx and nu, drawn with one controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleSet {
+    trajectories: Vec<Trajectory>,
+}
+
+impl SampleSet {
+    /// Checks that all trajectories share horizon, nx and nu.
+    pub fn new(trajectories: Vec<Trajectory>) -> Result<Self, LgcError> {
+        let Some(first) = trajectories.first() else {
+            return Err(LgcError::TooFewSamples { needed: 1, got: 0 });
+        };
+        let (t, nx, nu) = (first.horizon(), first.nx(), first.nu());
+        for tr in &trajectories {
+            if (tr.horizon(), tr.nx(), tr.nu()) != (t, nx, nu) {
+                return Err(LgcError::Shape {
+                    what: "sample set",
+                    expected: format!("T {t}, nx {nx}, nu {nu} for every trajectory"),
+                    got: format!("T {}, nx {}, nu {}", tr.horizon(), tr.nx(), tr.nu()),
+                });
+            }
+        }
+        Ok(Self { trajectories })
+    }
+
+    pub fn trajectories(&self) -> &[Trajectory] {
+        &self.trajectories
+    }
+
+    /// Number of samples N.
+    pub fn len(&self) -> usize {
+        self.trajectories.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.trajectories.is_empty()
+    }
+
+    pub fn horizon(&self) -> usize {
+        self.trajectories[0].horizon()
+    }
+
+    pub fn nx(&self) -> usize {
+        self.trajectories[0].nx()
+    }
+
+    pub fn nu(&self) -> usize {
+        self.trajectories[0].nu()
+    }
+}
