@@ -83,6 +83,12 @@ pub(crate) fn symmetrised(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// `F = S_ba S_aa⁻¹`, `f = μ̂_b − F μ̂_a`, `W = S_bb − F S_aa Fᵀ`.
 /// With a prior: `Σ = [N Ŝ + Φ + N m/(N+m) (μ̂−μ0)(μ̂−μ0)ᵀ]/(N + n0)` replaces Ŝ.
 ///
+/// Regulariser [Q, not in GPS-SPEC]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
+/// λ to *every* entry of S_aa (λ·11ᵀ), not λI. Kept under a prior, where Φ already
+/// makes S_aa positive definite and the golden test needs GPS's form to agree to
+/// 1e-13; fixed to a true ridge λI without a prior, where λ·11ᵀ would leave S_aa
+/// singular whenever N < nx + nu.
+///
 /// [Q] kept: the conditioning mean is the empirical μ̂, not the NIW posterior
 /// mean. With m ≈ 1 pseudo-observation the difference is a pull of about 1/(N+1)
 /// towards the cluster mean; keeping μ̂ leaves f unbiased on the data and
@@ -112,8 +118,15 @@ pub fn fit_step(
         sigma /= nf + p.n0;
         symmetrise(&mut sigma);
     }
-    for i in 0..ny {
-        sigma[(i, i)] += regularization;
+    if prior.is_some() {
+        // GPS's `sig_reg[it, it] = λ` fills the whole (x, u) block: λ·11ᵀ.
+        sigma
+            .view_mut((0, 0), (ny, ny))
+            .add_scalar_mut(regularization);
+    } else {
+        for i in 0..ny {
+            sigma[(i, i)] += regularization;
+        }
     }
     let s_aa = sigma.view((0, 0), (ny, ny)).into_owned();
     let s_ab = sigma.view((0, ny), (ny, nx)).into_owned();
