@@ -1,0 +1,60 @@
+//! Time of one full LGC iteration on the golden problem (T 200, nx 20, nu 4,
+//! N 5) with the GMM buffer full, split by part. Run: `cargo bench --bench lgc`.
+
+#[path = "../tests/lgc_common.rs"]
+mod common;
+
+use std::time::Duration;
+
+use common::*;
+use crto::lgc::{IterationTimings, Lgc, LgcConfig};
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn main() {
+    let p = problem();
+    let config = LgcConfig::default();
+    let fill = config.gmm.max_samples.div_ceil(N) as u64;
+    let mut lgc = Lgc::new(config, initial_controller(), golden_cost(&p.target));
+    for itr in 0..fill {
+        let samples = p.sample(lgc.controller(), &noise(itr));
+        lgc.iterate(&samples).expect("warm-up iteration");
+    }
+    assert_eq!(lgc.prior().points(), 20 * (HORIZON - 1), "buffer full");
+    let samples = p.sample(lgc.controller(), &noise(fill));
+    let repeats = 7;
+    let mut runs: Vec<(IterationTimings, usize, usize)> = (0..repeats)
+        .map(|_| {
+            let mut state = lgc.clone();
+            let report = state.iterate(&samples).expect("timed iteration");
+            (report.timings, report.em_iterations, report.backward_passes)
+        })
+        .collect();
+    runs.sort_by(|a, b| a.0.total().cmp(&b.0.total()));
+    let (t, em, passes) = runs[repeats / 2];
+    println!(
+        "lgc iteration (T {HORIZON}, nx {NX}, nu {NU}, N {N}, GMM buffer {} points), median of {repeats}:",
+        lgc.prior().points()
+    );
+    println!("  total          {:8.2} ms", ms(t.total()));
+    println!(
+        "  gmm update     {:8.2} ms  ({em} EM steps, {:.2} ms each)",
+        ms(t.gmm),
+        ms(t.gmm) / em.max(1) as f64
+    );
+    println!(
+        "  dynamics fit   {:8.2} ms  (per-step priors, regression, x0)",
+        ms(t.dynamics)
+    );
+    println!(
+        "  cost expansion {:8.2} ms  (with step adjustment)",
+        ms(t.cost)
+    );
+    println!(
+        "  eta search     {:8.2} ms  ({passes} backward passes, {:.2} ms per pass + forward)",
+        ms(t.eta_search),
+        ms(t.eta_search) / passes.max(1) as f64
+    );
+}
