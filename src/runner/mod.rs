@@ -3,12 +3,27 @@
 //! events.
 
 pub mod artifacts;
+pub mod emitter;
 pub mod events;
+pub mod lgc_phase;
 pub mod rollout;
+pub mod task_cost;
 
 pub use artifacts::{ArtifactError, RunDir};
+pub use emitter::Emitter;
 pub use events::{
     CollectSink, EventSink, IterationMetrics, NoSink, Phase, RunEvent, RunEventKind, RunOutcome,
     RunSummary,
 };
 pub use rollout::{Policy, Rollout, Sampler, State, noise_seed, state_of};
+
+/// What stops a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error("the optimiser failed: {0}")]
+    Lgc(#[from] crate::lgc::LgcError),
+    #[error(transparent)]
+    Artifact(#[from] ArtifactError),
+}

@@ -1,0 +1,70 @@
+//! Where the runner sends what happens: every event goes to `events.jsonl`
+//! first, then to the sink; memory, checkpoints and iteration rows go to
+//! their files. A sink that lags or fails cannot lose what is on disk.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::RunError;
+use super::artifacts::{CONTROLLER_FILE, RunDir};
+use super::events::{EventSink, IterationMetrics, RunEvent, RunEventKind};
+
+pub struct Emitter<'a> {
+    dir: RunDir,
+    sink: &'a mut dyn EventSink,
+    started: Instant,
+    /// Seconds already spent before a resume, so elapsed time continues.
+    offset_s: f64,
+}
+
+impl<'a> Emitter<'a> {
+    pub fn new(dir: RunDir, sink: &'a mut dyn EventSink, offset_s: f64) -> Self {
+        Emitter {
+            dir,
+            sink,
+            started: Instant::now(),
+            offset_s,
+        }
+    }
+
+    pub fn dir(&self) -> &RunDir {
+        &self.dir
+    }
+
+    pub fn elapsed_s(&self) -> f64 {
+        self.offset_s + self.started.elapsed().as_secs_f64()
+    }
+
+    pub fn emit(&mut self, event: RunEventKind) -> Result<(), RunError> {
+        let event = RunEvent {
+            elapsed_s: self.elapsed_s(),
+            event,
+        };
+        self.dir.append_event(&event)?;
+        self.sink.emit(&event);
+        Ok(())
+    }
+
+    pub fn memory(&mut self, record: &impl Serialize) -> Result<(), RunError> {
+        Ok(self.dir.append_memory(record)?)
+    }
+
+    /// Saves the state after `iteration` and the latest controller.
+    pub fn checkpoint(
+        &mut self,
+        iteration: usize,
+        checkpoint: &impl Serialize,
+        controller: &impl Serialize,
+    ) -> Result<(), RunError> {
+        self.dir.write_checkpoint(iteration, checkpoint)?;
+        self.dir.write_json(CONTROLLER_FILE, controller)?;
+        Ok(())
+    }
+
+    /// Writes an iteration's row and emits its event.
+    pub fn iteration(&mut self, metrics: &IterationMetrics) -> Result<(), RunError> {
+        self.dir.append_iteration(metrics)?;
+        self.emit(RunEventKind::IterationFinished(metrics.clone()))
+    }
+}
