@@ -1,0 +1,75 @@
+//! Where each value of a loaded workflow came from, so that errors found
+//! after loading (ranges, files, sites) can still name their source.
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// The layer that set a value.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// A workflow file, as the user named it (or as `extends` reached it).
+    File(String),
+    /// An environment variable, by name (`CRTO_LQR__ITERATIONS`).
+    Env(String),
+    /// A `--set`, as given (`lqr.iterations=0`).
+    Set(String),
+    /// No layer set it: the built-in default.
+    Default,
+}
+
+impl fmt::Display for Origin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Origin::File(file) => write!(f, "{file}"),
+            Origin::Env(name) => write!(f, "environment variable {name}"),
+            Origin::Set(raw) => write!(f, "--set {raw}"),
+            Origin::Default => f.write_str("built-in default"),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct Entry {
+    pub origin: Origin,
+    /// A string value as written in its layer (a path before resolution).
+    pub written: Option<String>,
+}
+
+/// The origin of every value of a loaded workflow, by dotted key path.
+///
+/// Metadata, not content: two `Origins` always compare equal, so a workflow
+/// loaded from its own `to_toml` output equals the original.
+#[derive(Debug, Clone, Default)]
+pub struct Origins {
+    /// The workflow file that was loaded, as named by the user.
+    pub(crate) file: Option<String>,
+    pub(crate) entries: BTreeMap<String, Entry>,
+}
+
+impl PartialEq for Origins {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Origins {
+    /// The workflow file that was loaded, as the user named it.
+    pub fn file(&self) -> Option<&str> {
+        self.file.as_deref()
+    }
+
+    /// Which layer set `key` (a dotted path such as `lqr.iterations`);
+    /// `None` for a workflow that was not loaded from a file.
+    pub fn origin(&self, key: &str) -> Option<&Origin> {
+        match self.entries.get(key) {
+            Some(e) => Some(&e.origin),
+            None if self.file.is_some() => Some(&Origin::Default),
+            None => None,
+        }
+    }
+
+    /// A string value as its layer wrote it (for paths: before resolution).
+    pub fn written(&self, key: &str) -> Option<&str> {
+        self.entries.get(key)?.written.as_deref()
+    }
+}

@@ -1,0 +1,463 @@
+//! Semantic checks of a loaded workflow: value ranges, keys that the method
+//! or task kind requires, referenced files, and the scene's sites, bodies
+//! and joints (read through a [`SceneInspector`]; this module never opens
+//! MuJoCo itself).
+
+use std::path::Path;
+
+use super::error::WorkflowError;
+use super::load::{Overrides, add_fix, load};
+use super::origin::Origins;
+use super::schema::{Provider, TaskKind, Workflow};
+
+/// What validation needs to know about a scene. The MuJoCo-backed
+/// implementation lives in `sim`; tests use a fake.
+pub trait SceneInspector {
+    /// The names of the scene's sites, or why the scene cannot be read.
+    fn sites(&self, scene: &Path) -> Result<Vec<String>, String>;
+    /// The names of the scene's bodies.
+    fn bodies(&self, scene: &Path) -> Result<Vec<String>, String>;
+    /// The names of the scene's joints.
+    fn joints(&self, scene: &Path) -> Result<Vec<String>, String>;
+}
+
+/// `crto check`: [`load`] then [`validate`].
+pub fn check(
+    path: &Path,
+    overrides: &Overrides,
+    inspector: &dyn SceneInspector,
+) -> Result<Workflow, WorkflowError> {
+    let workflow = load(path, overrides)?;
+    validate(&workflow, inspector)?;
+    Ok(workflow)
+}
+
+/// Checks, in this order, values and required keys, then that referenced
+/// files exist, then the scene. Returns the first problem.
+pub fn validate(workflow: &Workflow, inspector: &dyn SceneInspector) -> Result<(), WorkflowError> {
+    let c = Checker {
+        origins: &workflow.origins,
+    };
+    c.values(workflow)?;
+    c.files(workflow)?;
+    c.scene(workflow, inspector)
+}
+
+/// The keys of `[task]` that only `kind = "custom"` takes, with an example.
+const CUSTOM_KEYS: [(&str, &str, bool); 11] = [
+    (
+        "tcp_sites",
+        "tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]",
+        true,
+    ),
+    ("object_site", "object_site = \"handle\"", true),
+    ("goal_site", "goal_site = \"goal\"", true),
+    ("goal_axis", "goal_axis = \"y\"", true),
+    ("success_threshold", "success_threshold = 0.05", true),
+    ("hand_init", "hand_init = [0.0, 0.6, 0.2]", true),
+    ("fixture_body", "fixture_body = \"drawer\"", true),
+    ("object_low", "object_low = [-0.1, 0.9, 0.04]", true),
+    ("object_high", "object_high = [0.1, 0.9, 0.04]", true),
+    ("object_joint", "object_joint = \"goal_slidey\"", false),
+    ("object_joint_init", "object_joint_init = 0.0", false),
+];
+
+struct Checker<'a> {
+    origins: &'a Origins,
+}
+
+impl Checker<'_> {
+    fn invalid(&self, key: &str, expected: String, found: String, fix: String) -> WorkflowError {
+        WorkflowError::InvalidValue {
+            at: self.origins.at(key),
+            expected,
+            found,
+            fix,
+        }
+    }
+
+    fn missing(
+        &self,
+        key: &str,
+        required_by: String,
+        expected: &str,
+        example: &str,
+    ) -> WorkflowError {
+        WorkflowError::MissingKey {
+            at: self.origins.at_missing(key),
+            expected: expected.to_string(),
+            required_by: Some(required_by),
+            fix: add_fix(key, example),
+        }
+    }
+
+    fn at_least(&self, key: &str, value: usize, min: usize) -> Result<(), WorkflowError> {
+        if value >= min {
+            return Ok(());
+        }
+        Err(self.invalid(
+            key,
+            format!("an integer >= {min}"),
+            value.to_string(),
+            format!("set {key} to {min} or more"),
+        ))
+    }
+
+    fn non_negative(&self, key: &str, value: f64, fix: &str) -> Result<(), WorkflowError> {
+        if value >= 0.0 && value.is_finite() {
+            return Ok(());
+        }
+        Err(self.invalid(
+            key,
+            "a number >= 0".into(),
+            value.to_string(),
+            fix.to_string(),
+        ))
+    }
+
+    fn positive(&self, key: &str, value: f64) -> Result<(), WorkflowError> {
+        if value > 0.0 && value.is_finite() {
+            return Ok(());
+        }
+        Err(self.invalid(
+            key,
+            "a number > 0".into(),
+            value.to_string(),
+            format!("set {key} to a positive number"),
+        ))
+    }
+
+    fn values(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        if w.name.is_empty() || w.name.contains(['/', '\\']) {
+            return Err(self.invalid(
+                "name",
+                "a non-empty name without `/` (it names the run directory)".into(),
+                format!("{:?}", w.name),
+                "set name to a word such as \"button-press-lgc\"".into(),
+            ));
+        }
+        self.task(w)?;
+        if w.uses_llm() {
+            self.llm(w)?;
+        }
+        self.cost(w)?;
+        self.lqr(w)?;
+        if w.run.out.as_os_str().is_empty() {
+            return Err(self.invalid(
+                "run.out",
+                "a directory path".into(),
+                "an empty string".into(),
+                "set run.out to a directory such as \"runs\"".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn task(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        let t = &w.task;
+        self.at_least("task.horizon", t.horizon, 1)?;
+        let given = [
+            t.tcp_sites.is_some(),
+            t.object_site.is_some(),
+            t.goal_site.is_some(),
+            t.goal_axis.is_some(),
+            t.success_threshold.is_some(),
+            t.hand_init.is_some(),
+            t.fixture_body.is_some(),
+            t.object_low.is_some(),
+            t.object_high.is_some(),
+            t.object_joint.is_some(),
+            t.object_joint_init.is_some(),
+        ];
+        if t.kind != TaskKind::Custom {
+            if let Some(((name, _, _), _)) = CUSTOM_KEYS.iter().zip(given).find(|(_, g)| *g) {
+                return Err(WorkflowError::NotAllowed {
+                    at: self.origins.at(&format!("task.{name}")),
+                    reason: format!("for kind {:?}", t.kind.as_str()),
+                    fix: "the shipped tasks fix their sites, threshold and ranges; remove the key, or use kind = \"custom\"".into(),
+                });
+            }
+            return Ok(());
+        }
+        let custom = "kind = \"custom\"".to_string();
+        for ((name, example, required), given) in CUSTOM_KEYS.iter().zip(given) {
+            if *required && !given {
+                let key = format!("task.{name}");
+                let expected = match *name {
+                    "tcp_sites" => "an array of site names (the TCP is their mean)",
+                    "object_site" | "goal_site" => "a site name",
+                    "goal_axis" => "one of: x, y, z, all",
+                    "success_threshold" => "a distance in metres",
+                    "fixture_body" => "the name of a mocap body",
+                    _ => "a position [x, y, z] in metres",
+                };
+                return Err(self.missing(&key, custom, expected, example));
+            }
+        }
+        if t.object_joint_init.is_some() && t.object_joint.is_none() {
+            return Err(self.missing(
+                "task.object_joint",
+                "task.object_joint_init".into(),
+                "a joint name",
+                "object_joint = \"goal_slidey\"",
+            ));
+        }
+        if t.tcp_sites.as_ref().is_some_and(Vec::is_empty) {
+            return Err(self.invalid(
+                "task.tcp_sites",
+                "at least one site name".into(),
+                "an empty array".into(),
+                "name the hand's site(s), e.g. tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]".into(),
+            ));
+        }
+        if let Some(threshold) = t.success_threshold {
+            self.positive("task.success_threshold", threshold)?;
+        }
+        if let (Some(low), Some(high)) = (t.object_low, t.object_high)
+            && low.iter().zip(&high).any(|(l, h)| l > h)
+        {
+            return Err(self.invalid(
+                "task.object_high",
+                format!("every coordinate >= task.object_low's {low:?}"),
+                format!("{high:?}"),
+                "swap or fix the bounds of the object's range".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn llm(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        let l = &w.llm;
+        let method = format!("method = {:?}", method_name(w));
+        for (key, path) in w.prompts.entries() {
+            if path.is_none() {
+                let example = format!(
+                    "{key} = \"../prompts/{}/{key}.{}\"",
+                    task_dir(w),
+                    if key == "demos" { "jsonl" } else { "md" }
+                );
+                return Err(self.missing(
+                    &format!("prompts.{key}"),
+                    method.clone(),
+                    "the path of a prompt file",
+                    &example,
+                ));
+            }
+        }
+        if !(l.temperature >= 0.0 && l.temperature.is_finite()) {
+            return Err(self.invalid(
+                "llm.temperature",
+                "a number >= 0".into(),
+                l.temperature.to_string(),
+                "set llm.temperature to 0 for greedy decoding or a small positive number".into(),
+            ));
+        }
+        self.at_least("llm.max_tokens", l.max_tokens as usize, 1)?;
+        self.at_least("llm.timeout_s", l.timeout_s as usize, 1)?;
+        self.at_least("llm.steps", l.steps, 1)?;
+        if w.method == super::Method::Crto && l.steps > w.task.horizon {
+            return Err(self.invalid(
+                "llm.steps",
+                format!("an integer <= task.horizon ({})", w.task.horizon),
+                l.steps.to_string(),
+                "shorten the LLM phase or lengthen the horizon".into(),
+            ));
+        }
+        match l.provider {
+            Provider::Openai => {
+                if !(l.base_url.starts_with("http://") || l.base_url.starts_with("https://")) {
+                    return Err(self.invalid(
+                        "llm.base_url",
+                        "an http:// or https:// URL".into(),
+                        format!("{:?}", l.base_url),
+                        "set llm.base_url to the server's OpenAI-compatible root, e.g. \"http://127.0.0.1:8080/v1\"".into(),
+                    ));
+                }
+                if l.model.is_empty() {
+                    return Err(self.invalid(
+                        "llm.model",
+                        "a model name".into(),
+                        "an empty string".into(),
+                        "set llm.model to a model the server serves".into(),
+                    ));
+                }
+            }
+            Provider::Replay if l.replay.is_none() => {
+                return Err(self.missing(
+                    "llm.replay",
+                    "llm.provider = \"replay\"".into(),
+                    "the path of a previous run's llm.jsonl",
+                    "replay = \"runs/<name>/<run>/llm.jsonl\"",
+                ));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn cost(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        let c = &w.cost;
+        for (key, value) in [
+            ("cost.w_u", c.w_u),
+            ("cost.w_reach", c.w_reach),
+            ("cost.w_goal", c.w_goal),
+            ("cost.l1", c.l1),
+            ("cost.l2", c.l2),
+        ] {
+            self.non_negative(
+                key,
+                value,
+                &format!(
+                    "weights cannot be negative: set {key} to 0 or more (0 switches the term off)"
+                ),
+            )?;
+        }
+        self.positive("cost.alpha", c.alpha)?;
+        self.non_negative(
+            "cost.final_weight",
+            c.final_weight,
+            "set cost.final_weight to 0 or more (1 keeps the last step like the others)",
+        )
+    }
+
+    fn lqr(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        let q = &w.lqr;
+        self.at_least("lqr.iterations", q.iterations, 1)?;
+        self.at_least("lqr.samples", q.samples, 2)?;
+        self.positive("lqr.kl_step", q.kl_step)?;
+        self.positive("lqr.min_step_mult", q.min_step_mult)?;
+        self.positive("lqr.max_step_mult", q.max_step_mult)?;
+        if q.max_step_mult < q.min_step_mult {
+            return Err(self.invalid(
+                "lqr.max_step_mult",
+                format!("a number >= lqr.min_step_mult ({})", q.min_step_mult),
+                q.max_step_mult.to_string(),
+                "raise lqr.max_step_mult or lower lqr.min_step_mult".into(),
+            ));
+        }
+        self.positive("lqr.init_var", q.init_var)?;
+        if !(0.0..=1.0).contains(&q.prior_ratio) {
+            return Err(self.invalid(
+                "lqr.prior_ratio",
+                "a number in 0..=1".into(),
+                q.prior_ratio.to_string(),
+                "set lqr.prior_ratio to the share of initial rollouts that replay the LLM trajectory, from 0 to 1".into(),
+            ));
+        }
+        self.at_least("lqr.max_clusters", q.max_clusters, 1)?;
+        self.at_least("lqr.min_samples_per_cluster", q.min_samples_per_cluster, 1)?;
+        self.at_least("lqr.max_samples", q.max_samples, 1)?;
+        self.positive("lqr.strength", q.strength)
+    }
+
+    fn files(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        self.file("task.scene", &w.task.scene)?;
+        if w.uses_llm() {
+            for (key, path) in w.prompts.entries() {
+                if let Some(path) = path {
+                    self.file(&format!("prompts.{key}"), path)?;
+                }
+            }
+            if w.llm.provider == Provider::Replay
+                && let Some(replay) = &w.llm.replay
+            {
+                self.file("llm.replay", replay)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn file(&self, key: &str, path: &Path) -> Result<(), WorkflowError> {
+        if path.is_file() {
+            return Ok(());
+        }
+        Err(WorkflowError::MissingFile {
+            at: self.origins.at(key),
+            written: self
+                .origins
+                .written(key)
+                .map_or_else(|| path.display().to_string(), str::to_string),
+            resolved: path.to_path_buf(),
+        })
+    }
+
+    fn scene(&self, w: &Workflow, inspector: &dyn SceneInspector) -> Result<(), WorkflowError> {
+        let scene = &w.task.scene;
+        let read = |result: Result<Vec<String>, String>| {
+            result.map_err(|message| WorkflowError::Scene {
+                at: self.origins.at("task.scene"),
+                scene: scene.clone(),
+                message,
+            })
+        };
+        let sites = read(inspector.sites(scene))?;
+        if w.task.kind != TaskKind::Custom {
+            let missing: Vec<String> = w
+                .task
+                .kind
+                .required_sites()
+                .iter()
+                .filter(|s| !sites.iter().any(|have| have == *s))
+                .map(|s| s.to_string())
+                .collect();
+            if !missing.is_empty() {
+                return Err(WorkflowError::MissingSites {
+                    at: self.origins.at("task.scene"),
+                    kind: w.task.kind.as_str().to_string(),
+                    scene: scene.clone(),
+                    missing,
+                    available: sites,
+                });
+            }
+            return Ok(());
+        }
+        let t = &w.task;
+        let unknown = |key: String, what: &'static str, name: &str, available: &[String]| {
+            if available.iter().any(|a| a == name) {
+                return Ok(());
+            }
+            Err(WorkflowError::UnknownName {
+                at: self.origins.at(&key),
+                what,
+                name: name.to_string(),
+                scene: scene.clone(),
+                available: available.to_vec(),
+            })
+        };
+        for site in t.tcp_sites.iter().flatten() {
+            unknown("task.tcp_sites".into(), "site", site, &sites)?;
+        }
+        for (key, site) in [
+            ("task.object_site", &t.object_site),
+            ("task.goal_site", &t.goal_site),
+        ] {
+            if let Some(site) = site {
+                unknown(key.into(), "site", site, &sites)?;
+            }
+        }
+        if let Some(body) = &t.fixture_body {
+            let bodies = read(inspector.bodies(scene))?;
+            unknown("task.fixture_body".into(), "body", body, &bodies)?;
+        }
+        if let Some(joint) = &t.object_joint {
+            let joints = read(inspector.joints(scene))?;
+            unknown("task.object_joint".into(), "joint", joint, &joints)?;
+        }
+        Ok(())
+    }
+}
+
+fn method_name(w: &Workflow) -> &'static str {
+    match w.method {
+        super::Method::Crto => "crto",
+        super::Method::Lgc => "lgc",
+        super::Method::Lcct => "lcct",
+    }
+}
+
+fn task_dir(w: &Workflow) -> &'static str {
+    match w.task.kind {
+        TaskKind::Custom => "my-task",
+        kind => kind.as_str(),
+    }
+}
