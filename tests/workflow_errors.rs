@@ -230,6 +230,37 @@ fn wrong_type() {
 }
 
 #[test]
+fn wrong_type_for_a_path_or_a_table() {
+    jail(|j| {
+        assert_eq!(
+            error(j, &LGC.replace("\"scene.xml\"", "3")),
+            "w.toml: task.scene: wrong type: expected a path (a string), found the integer 3; \
+             write task.scene as a path (a string)"
+        );
+        assert_eq!(
+            error_with(
+                j,
+                &CUSTOM.replace("[0.0, 0.6, 0.2]", "[0.0, 0.6]"),
+                &Overrides::default(),
+                &custom_scene()
+            ),
+            "w.toml: task.hand_init: wrong type: expected an array of length 3, found an array of length 2; \
+             write task.hand_init as an array of length 3"
+        );
+        assert_eq!(
+            error_with(j, LGC, &sets(&["task=3"]), &button_scene()),
+            "w.toml: task (from --set task=3): wrong type: expected a table, found the integer 3; \
+             write task as a table"
+        );
+        assert_eq!(
+            error(j, &format!("extends = 3\n{LGC}")),
+            "w.toml: extends: wrong type: expected a string (the path of another workflow file), found the \
+             integer 3; write extends as a string (the path of another workflow file)"
+        );
+    });
+}
+
+#[test]
 fn negative_integer_for_an_unsigned_key() {
     jail(|j| {
         assert_eq!(
@@ -355,6 +386,134 @@ fn unknown_site_lists_the_scene_sites() {
             error_with(j, &text, &Overrides::default(), &custom_scene()),
             "w.toml: task.fixture_body: unknown body \"drawr\" in scene <dir>/scene.xml; the scene defines: \
              world, drawer; use one of the scene's bodies"
+        );
+    });
+}
+
+#[test]
+fn custom_task_checks() {
+    jail(|j| {
+        let text = CUSTOM.replace(
+            "object_high = [0.1, 0.9, 0.04]",
+            "object_high = [0.1, 0.8, 0.04]",
+        );
+        assert_eq!(
+            error_with(j, &text, &Overrides::default(), &custom_scene()),
+            "w.toml: task.object_high: invalid value: expected every coordinate >= task.object_low's \
+             [-0.1, 0.9, 0.04], found [0.1, 0.8, 0.04]; swap or fix the bounds of the object's range"
+        );
+        let text = CUSTOM.replace("\"leftEndEffector\"]", "\"hand\"]");
+        assert_eq!(
+            error_with(j, &text, &Overrides::default(), &custom_scene()),
+            "w.toml: task.tcp_sites: unknown site \"hand\" in scene <dir>/scene.xml; the scene defines: \
+             rightEndEffector, leftEndEffector, handle, goal; use one of the scene's sites"
+        );
+        assert_eq!(
+            error_with(
+                j,
+                CUSTOM,
+                &sets(&["task.object_joint=slide"]),
+                &custom_scene()
+            ),
+            "w.toml: task.object_joint (from --set task.object_joint=slide): unknown joint \"slide\" in \
+             scene <dir>/scene.xml; the scene defines: goal_slidey; use one of the scene's joints"
+        );
+        assert_eq!(
+            error_with(
+                j,
+                CUSTOM,
+                &sets(&["task.success_threshold=0"]),
+                &custom_scene()
+            ),
+            "w.toml: task.success_threshold (from --set task.success_threshold=0): invalid value: expected \
+             a number > 0, found 0; set task.success_threshold to a positive number"
+        );
+    });
+}
+
+/// An inspector whose scene cannot be read.
+struct BrokenScene;
+
+impl SceneInspector for BrokenScene {
+    fn sites(&self, _: &Path) -> Result<Vec<String>, String> {
+        Err("XML error: unexpected end of file".into())
+    }
+    fn bodies(&self, _: &Path) -> Result<Vec<String>, String> {
+        Err("unused".into())
+    }
+    fn joints(&self, _: &Path) -> Result<Vec<String>, String> {
+        Err("unused".into())
+    }
+}
+
+#[test]
+fn unreadable_scene() {
+    jail(|j| {
+        j.create_file("w.toml", LGC).unwrap();
+        j.create_file("scene.xml", "").unwrap();
+        let error =
+            workflow::check(Path::new("w.toml"), &Overrides::default(), &BrokenScene).unwrap_err();
+        assert_eq!(error.exit_code(), 2);
+        assert_eq!(
+            error
+                .to_string()
+                .replace(&j.directory().display().to_string(), "<dir>"),
+            "w.toml: task.scene: cannot read the scene <dir>/scene.xml: XML error: unexpected end of file; \
+             check that it is a valid MJCF file"
+        );
+    });
+}
+
+#[test]
+fn llm_checks() {
+    jail(|j| {
+        for p in [
+            "role",
+            "state_space",
+            "action_space",
+            "feedback",
+            "task",
+            "demos",
+        ] {
+            j.create_file(format!("{p}.md"), "").unwrap();
+        }
+        let crto = format!(
+            "{}\n[prompts]\nrole = \"role.md\"\nstate_space = \"state_space.md\"\n\
+             action_space = \"action_space.md\"\nfeedback = \"feedback.md\"\ntask = \"task.md\"\n\
+             demos = \"demos.md\"\n",
+            LGC.replace("lgc", "crto")
+        );
+        check_with(j, &crto, &Overrides::default(), &button_scene()).unwrap();
+        assert_eq!(
+            error_with(j, &crto, &sets(&["llm.provider=replay"]), &button_scene()),
+            "w.toml: llm.replay: missing required key (required by llm.provider = \"replay\"); expected the \
+             path of a previous run's llm.jsonl; add replay = \"runs/<name>/<run>/llm.jsonl\" under [llm]"
+        );
+        assert_eq!(
+            error_with(
+                j,
+                &crto,
+                &sets(&["llm.provider=replay", "llm.replay=old/llm.jsonl"]),
+                &button_scene()
+            ),
+            "w.toml: llm.replay (from --set llm.replay=old/llm.jsonl): file not found: \"old/llm.jsonl\" \
+             (resolved to <dir>/old/llm.jsonl); create the file or fix the path (a relative path from the \
+             environment or --set is relative to the current directory)"
+        );
+        assert_eq!(
+            error_with(j, &crto, &sets(&["llm.steps=201"]), &button_scene()),
+            "w.toml: llm.steps (from --set llm.steps=201): invalid value: expected an integer <= \
+             task.horizon (200), found 201; shorten the LLM phase or lengthen the horizon"
+        );
+        assert_eq!(
+            error_with(
+                j,
+                &crto.replace("task.md", "none.md"),
+                &Overrides::default(),
+                &button_scene()
+            ),
+            "w.toml: prompts.task: file not found: \"none.md\" (resolved to <dir>/none.md); create the \
+             file or fix the path (a relative path is relative to the file that sets it)"
         );
     });
 }

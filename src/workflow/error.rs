@@ -153,7 +153,7 @@ pub enum WorkflowError {
         fix: String,
     },
 
-    #[error("{at}: file not found: {written:?} (resolved to {}); create the file or fix the path (a relative path is relative to the file that sets it)", .resolved.display())]
+    #[error("{at}: file not found: {written:?} (resolved to {}); create the file or fix the path ({})", .resolved.display(), relative_to(.at))]
     MissingFile {
         at: Location,
         written: String,
@@ -221,6 +221,15 @@ fn required_by_text(reason: &Option<String>) -> String {
     match reason {
         Some(r) => format!(" (required by {r})"),
         None => String::new(),
+    }
+}
+
+fn relative_to(at: &Location) -> &'static str {
+    match at.origin() {
+        Some(Origin::Env(_) | Origin::Set(_)) => {
+            "a relative path from the environment or --set is relative to the current directory"
+        }
+        _ => "a relative path is relative to the file that sets it",
     }
 }
 

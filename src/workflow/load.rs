@@ -325,7 +325,14 @@ impl Context {
             .into_iter()
             .next()
             .expect("a figment error holds at least one error");
-        let path = error.path.join(".");
+        // figment's magic types (RelativePathBuf) add an internal segment.
+        let segments: Vec<String> = error
+            .path
+            .iter()
+            .filter(|s| !s.starts_with("___figment"))
+            .cloned()
+            .collect();
+        let path = segments.join(".");
         let join = |leaf: &str| {
             if path.is_empty() {
                 leaf.to_string()
@@ -337,7 +344,7 @@ impl Context {
         match error.kind {
             Kind::UnknownField(field, allowed) => {
                 // figment's path for an unknown field already ends with it.
-                let table_path = match error.path.split_last() {
+                let table_path = match segments.split_last() {
                     Some((last, table)) if *last == field => table.join("."),
                     _ => path.clone(),
                 };
