@@ -142,6 +142,13 @@ fn jail(f: impl FnOnce(&mut Jail)) {
     });
 }
 
+#[test]
+fn workflow_types_cross_threads() {
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<Workflow>();
+    send_sync::<WorkflowError>();
+}
+
 // ---- bad input: exact messages ------------------------------------------
 
 #[test]
@@ -871,6 +878,12 @@ fn to_toml_round_trips() {
         .unwrap();
         assert_eq!(again, original);
         assert_eq!(again.to_toml(), text);
+        // The types are plain serde: any format reads them back.
+        let plain: Workflow = toml::from_str(&text).unwrap();
+        assert_eq!(plain, original);
+        let json: Workflow =
+            serde_json::from_str(&serde_json::to_string(&original).unwrap()).unwrap();
+        assert_eq!(json, original);
     });
 }
 

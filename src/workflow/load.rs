@@ -49,7 +49,25 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Workflow, WorkflowErro
     let ctx = Context { top, chain };
     let mut workflow: Workflow = figment.extract().map_err(|e| ctx.convert(&figment, e))?;
     workflow.origins = ctx.origins(&figment, &workflow);
+    resolve_paths(&figment, &mut workflow);
     Ok(workflow)
+}
+
+/// Makes every path absolute: a relative path set by a file is relative to
+/// that file's directory; one from the environment or `--set`, to the
+/// current directory.
+fn resolve_paths(figment: &Figment, workflow: &mut Workflow) {
+    for (key, path) in workflow.paths_mut() {
+        let file = figment
+            .find_metadata(key)
+            .and_then(|m| m.source.as_ref())
+            .and_then(Source::file_path);
+        let joined = match file.and_then(Path::parent) {
+            Some(dir) => dir.join(&*path),
+            None => path.clone(),
+        };
+        *path = absolute_clean(&joined);
+    }
 }
 
 /// One file of the `extends` chain.
@@ -325,13 +343,7 @@ impl Context {
             .into_iter()
             .next()
             .expect("a figment error holds at least one error");
-        // figment's magic types (RelativePathBuf) add an internal segment.
-        let segments: Vec<String> = error
-            .path
-            .iter()
-            .filter(|s| !s.starts_with("___figment"))
-            .cloned()
-            .collect();
+        let segments = error.path;
         let path = segments.join(".");
         let join = |leaf: &str| {
             if path.is_empty() {
@@ -557,7 +569,7 @@ fn expected_text(key: &str, expected: &str) -> String {
         "a boolean" => "a boolean".into(),
         "a sequence" => "an array".into(),
         e if e.starts_with("struct ") => "a table".into(),
-        e if e.contains("RelativePathBuf") || e.contains("path") => "a path (a string)".into(),
+        "path string" => "a path (a string)".into(),
         e => e.to_string(),
     }
 }

@@ -1,15 +1,15 @@
 //! The workflow schema: one struct per TOML table, each with its defaults.
 //!
-//! Every struct denies unknown keys; keys are the field names. Paths that a
-//! file sets are resolved against that file's directory (figment's
-//! `RelativePathBuf`) and made absolute while loading, so a loaded
-//! `Workflow` never depends on the directory it was loaded from.
+//! Every struct denies unknown keys; keys are the field names. The types
+//! are plain serde: a `Workflow` (de)serializes with any format. Paths are
+//! resolved by [`load`](super::load): against the directory of the file
+//! that set them, so a loaded `Workflow` never depends on the directory it
+//! was loaded from.
 
 use std::fmt;
 use std::num::NonZeroUsize;
 use std::path::{Component, Path, PathBuf};
 
-use figment::value::magic::RelativePathBuf;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::origin::Origins;
@@ -22,7 +22,7 @@ pub struct Workflow {
     pub name: String,
     /// The file this one extends, resolved. Not written by [`Workflow::to_toml`],
     /// whose output already holds every inherited value.
-    #[serde(default, skip_serializing, deserialize_with = "de_opt_path")]
+    #[serde(default, skip_serializing)]
     pub extends: Option<PathBuf>,
     #[serde(default)]
     pub method: Method,
@@ -55,8 +55,31 @@ impl Workflow {
     /// equal `Workflow`: paths are absolute and `extends` is dropped.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect(
-            "a Workflow always serializes to TOML: no maps with non-string keys, no None in arrays",
+            "a Workflow serializes to TOML: string keys only, no None in arrays, \
+             and its paths come from UTF-8 TOML strings joined to UTF-8 directories",
         )
+    }
+
+    /// Every path a file can set, by key, for resolution while loading.
+    pub(crate) fn paths_mut(&mut self) -> Vec<(&'static str, &mut PathBuf)> {
+        let mut paths: Vec<(&'static str, &mut PathBuf)> =
+            vec![("task.scene", &mut self.task.scene)];
+        let p = &mut self.prompts;
+        for (key, path) in [
+            ("prompts.role", &mut p.role),
+            ("prompts.state_space", &mut p.state_space),
+            ("prompts.action_space", &mut p.action_space),
+            ("prompts.feedback", &mut p.feedback),
+            ("prompts.task", &mut p.task),
+            ("prompts.demos", &mut p.demos),
+            ("llm.replay", &mut self.llm.replay),
+            ("extends", &mut self.extends),
+        ] {
+            if let Some(path) = path {
+                paths.push((key, path));
+            }
+        }
+        paths
     }
 
     /// Whether the method runs the LLM (and so needs prompts and an LLM provider).
@@ -132,8 +155,7 @@ impl fmt::Display for TaskKind {
 #[serde(deny_unknown_fields)]
 pub struct TaskConfig {
     pub kind: TaskKind,
-    /// The MJCF scene, absolute after loading.
-    #[serde(deserialize_with = "de_path")]
+    /// The MJCF scene; absolute after loading.
     pub scene: PathBuf,
     /// T: steps per episode, >= 1.
     #[serde(default = "default_horizon")]
@@ -230,36 +252,18 @@ pub enum GoalAxis {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PromptsConfig {
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub role: Option<PathBuf>,
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub state_space: Option<PathBuf>,
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub action_space: Option<PathBuf>,
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub feedback: Option<PathBuf>,
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub task: Option<PathBuf>,
     /// D_dem: (state, feedback, action) steps as JSONL.
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub demos: Option<PathBuf>,
 }
 
@@ -372,10 +376,7 @@ pub struct LlmConfig {
     pub memory: Memory,
     pub constrain: Constrain,
     /// A previous run's `llm.jsonl`; required when `provider = "replay"`.
-    #[serde(
-        deserialize_with = "de_opt_path",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub replay: Option<PathBuf>,
 }
 
@@ -524,18 +525,6 @@ impl Default for RunConfig {
             threads: 0,
         }
     }
-}
-
-/// A path resolved against the file that set it (figment's
-/// `RelativePathBuf`), then made absolute against the current directory
-/// when it came from the environment or `--set`, and cleaned of `.`/`..`.
-fn de_path<'de, D: Deserializer<'de>>(d: D) -> Result<PathBuf, D::Error> {
-    let rel = RelativePathBuf::deserialize(d)?;
-    Ok(absolute_clean(&rel.relative()))
-}
-
-fn de_opt_path<'de, D: Deserializer<'de>>(d: D) -> Result<Option<PathBuf>, D::Error> {
-    de_path(d).map(Some)
 }
 
 /// `path` made absolute (against the current directory) and lexically
