@@ -34,17 +34,21 @@ pub struct Overrides {
 /// absolute. Checks the schema only; [`validate`](super::validate) checks
 /// values, files and scenes.
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Workflow, WorkflowError> {
+    // Usage errors (a malformed --set or variable) first, then the files.
+    let sets = overrides
+        .sets
+        .iter()
+        .map(|raw| parse_set(raw))
+        .collect::<Result<Vec<_>, _>>()?;
+    let env = env_layers()?;
     let top = path.display().to_string();
     let chain = read_chain(path)?;
     let mut figment = Figment::new();
     for layer in &chain {
         figment = figment.merge(Toml::file_exact(&layer.abs));
     }
-    for layer in env_layers()? {
+    for layer in env.into_iter().chain(sets) {
         figment = figment.merge(layer);
-    }
-    for raw in &overrides.sets {
-        figment = figment.merge(parse_set(raw)?);
     }
     let ctx = Context { top, chain };
     let mut workflow: Workflow = figment.extract().map_err(|e| ctx.convert(&figment, e))?;
