@@ -21,7 +21,9 @@
   <compiler angle="radian" inertiafromgeom="auto" autolimits="true"/>
   <option timestep="0.0025" iterations="50" tolerance="1e-10" solver="Newton"
           jacobian="dense" cone="elliptic"/>
-  <size nconmax="200" njmax="600"/>
+  <!-- measured peaks over expert and random rollouts: 13 contacts, 60 constraint rows,
+       830 stack words; MuJoCo's default stack would be 15 MB per mjData -->
+  <size nconmax="100" njmax="400" nstack="200000"/>
   <visual>
     <headlight ambient="0.5 0.5 0.5"/>
   </visual>
