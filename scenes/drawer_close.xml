@@ -25,12 +25,12 @@
         <geom name="drawer_back" class="fixture" type="box" size="0.1 0.001 0.05" pos="0 0.1 0.054" mass="1000"/>
         <geom name="drawer_right" class="fixture" type="box" size="0.001 0.1 0.05" pos="0.1 0 0.054" mass="1000"/>
         <geom name="drawer_left" class="fixture" type="box" size="0.001 0.1 0.05" pos="-0.101 0 0.054" mass="1000"/>
-        <geom name="handle" class="fixture" type="box" size="0.05 0.005 0.02" pos="0 -0.2 0.05"
-              mass="0.04" rgba="0.2 0.2 0.2 1"/>
-        <geom name="handle_arm_right" class="fixture" type="box" size="0.005 0.05 0.02" pos="0.045 -0.15 0.05"
-              mass="0.04" rgba="0.2 0.2 0.2 1"/>
-        <geom name="handle_arm_left" class="fixture" type="box" size="0.005 0.05 0.02" pos="-0.045 -0.15 0.05"
-              mass="0.04" rgba="0.2 0.2 0.2 1"/>
+        <geom name="handle" class="fixture_handle" type="box" size="0.05 0.005 0.02" pos="0 -0.2 0.05"
+              mass="0.04"/>
+        <geom name="handle_arm_right" class="fixture_handle" type="box" size="0.005 0.05 0.02" pos="0.045 -0.15 0.05"
+              mass="0.04"/>
+        <geom name="handle_arm_left" class="fixture_handle" type="box" size="0.005 0.05 0.02" pos="-0.045 -0.15 0.05"
+              mass="0.04"/>
         <site name="handle" pos="0 -0.2 0.05" size="0.005" rgba="1 1 0 1"/>
       </body>
     </body>

@@ -52,6 +52,10 @@
       <!-- fixture geoms: touch the arm only -->
       <geom contype="2" conaffinity="0" solref="0.01 1" solimp="0.99 0.99 0.01"
             rgba="0.55 0.45 0.35 1"/>
+      <!-- v1 handles carry no solver parameters: Meta-World's geom defaults -->
+      <default class="fixture_handle">
+        <geom solref="0.02 1" solimp="0.9999 0.9999 0.001" rgba="0.2 0.2 0.2 1"/>
+      </default>
     </default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="1" density="0"/>

@@ -15,28 +15,28 @@
       <site name="goal" pos="-0.18 0 0" size="0.01" rgba="0 1 0 1"/>
       <!-- v1 wall (centre p - (0.1, 0, 0.12), opening x in [-0.3, 0.1], z in [0.06, 0.24] - p.z),
            moved 0.045 behind the pane (+y) so that it cannot touch or clamp it -->
-      <geom name="wall_bottom" class="fixture" type="box" size="0.4 0.03 0.03" pos="-0.1 0.045 -0.12"/>
-      <geom name="wall_top" class="fixture" type="box" size="0.4 0.03 0.03" pos="-0.1 0.045 0.12"/>
-      <geom name="wall_right" class="fixture" type="box" size="0.1 0.03 0.15" pos="0.2 0.045 0"/>
-      <geom name="wall_left" class="fixture" type="box" size="0.1 0.03 0.15" pos="-0.4 0.045 0"/>
+      <geom name="wall_bottom" class="fixture" friction="1 0.1 0.002" type="box" size="0.4 0.03 0.03" pos="-0.1 0.045 -0.12"/>
+      <geom name="wall_top" class="fixture" friction="1 0.1 0.002" type="box" size="0.4 0.03 0.03" pos="-0.1 0.045 0.12"/>
+      <geom name="wall_right" class="fixture" friction="1 0.1 0.002" type="box" size="0.1 0.03 0.15" pos="0.2 0.045 0"/>
+      <geom name="wall_left" class="fixture" friction="1 0.1 0.002" type="box" size="0.1 0.03 0.15" pos="-0.4 0.045 0"/>
       <!-- the fixed second pane (v1 window_another at p + (0, 0.03, 0)): visual only -->
       <geom name="window_another_glass" class="visual" type="box" size="0.1 0.015 0.1" pos="0 0.03 0"
             rgba="0.6 0.8 0.9 0.4"/>
 
       <body name="window" pos="0 0 0">
         <joint name="window_slidex" type="slide" axis="1 0 0" range="-0.22 0" damping="1"/>
-        <geom name="frame_top" class="fixture" type="box" size="0.1 0.015 0.01" pos="0 0 0.09" mass="0.1"/>
-        <geom name="frame_bottom" class="fixture" type="box" size="0.1 0.015 0.01" pos="0 0 -0.09" mass="0.1"/>
-        <geom name="frame_right" class="fixture" type="box" size="0.01 0.015 0.08" pos="0.09 0 0" mass="0.1"/>
-        <geom name="frame_left" class="fixture" type="box" size="0.01 0.015 0.08" pos="-0.09 0 0" mass="0.1"/>
-        <geom name="glass" class="fixture" type="box" size="0.08 0.015 0.08" pos="0 0 0" mass="0.1"
+        <geom name="frame_top" class="fixture" friction="1 0.1 0.002" type="box" size="0.1 0.015 0.01" pos="0 0 0.09" mass="0.1"/>
+        <geom name="frame_bottom" class="fixture" friction="1 0.1 0.002" type="box" size="0.1 0.015 0.01" pos="0 0 -0.09" mass="0.1"/>
+        <geom name="frame_right" class="fixture" friction="1 0.1 0.002" type="box" size="0.01 0.015 0.08" pos="0.09 0 0" mass="0.1"/>
+        <geom name="frame_left" class="fixture" friction="1 0.1 0.002" type="box" size="0.01 0.015 0.08" pos="-0.09 0 0" mass="0.1"/>
+        <geom name="glass" class="fixture" friction="1 0.1 0.002" type="box" size="0.08 0.015 0.08" pos="0 0 0" mass="0.1"
               rgba="0.6 0.8 0.9 0.4"/>
-        <geom name="handle" class="fixture" type="box" size="0.003 0.01 0.05" pos="0 -0.055 0"
-              mass="0.1" rgba="0.2 0.2 0.2 1"/>
-        <geom name="handle_conn_top" class="fixture" type="box" size="0.003 0.015 0.01" pos="0 -0.03 0.04"
-              mass="0.1" rgba="0.2 0.2 0.2 1"/>
-        <geom name="handle_conn_bottom" class="fixture" type="box" size="0.003 0.015 0.01" pos="0 -0.03 -0.04"
-              mass="0.1" rgba="0.2 0.2 0.2 1"/>
+        <geom name="handle" class="fixture_handle" type="box" size="0.003 0.01 0.05" pos="0 -0.055 0"
+              mass="0.1"/>
+        <geom name="handle_conn_top" class="fixture_handle" type="box" size="0.003 0.015 0.01" pos="0 -0.03 0.04"
+              mass="0.1"/>
+        <geom name="handle_conn_bottom" class="fixture_handle" type="box" size="0.003 0.015 0.01" pos="0 -0.03 -0.04"
+              mass="0.1"/>
         <site name="handleCloseStart" pos="0.02 -0.055 0" size="0.005" rgba="1 1 0 1"/>
       </body>
     </body>
