@@ -86,8 +86,13 @@
                     mass="5.3213" diaginertia="0.0651588 0.0510944 0.0186218"/>
           <joint name="right_j0" class="arm_joint" range="-3.0503 3.0503"/>
           <geom class="arm_col" type="sphere" size="0.07" pos="0.08 0 0.23"/>
-          <geom name="head_visual" class="visual" type="sphere" size="0.12" pos="0 0 0.3765"
-                rgba="0.2 0.2 0.2 1"/>
+          <!-- the head is fixed on l0: it only adds its inertia to right_j0 -->
+          <body name="head" pos="0 0 0.2965">
+            <inertial pos="0.0053207 -2.6549e-05 0.1021" quat="0.999993 7.08405e-05 -0.00359857 -0.000626247"
+                      mass="1.5795" diaginertia="0.0118334 0.00827089 0.00496574"/>
+            <geom name="head_visual" class="visual" type="sphere" size="0.12" pos="0 0 0.08"
+                  rgba="0.2 0.2 0.2 1"/>
+          </body>
 
           <body name="right_l1" pos="0.081 0.05 0.237" quat="0.5 -0.5 0.5 0.5">
             <inertial pos="-0.0030849 -0.026811 0.092521" quat="0.424888 0.891987 0.132364 -0.0794296"
