@@ -7,8 +7,15 @@ use std::sync::Arc;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use serde::Serialize;
 
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::error::Error;
+use crate::report::Headless;
+use crate::runner::plan::MujocoInspector;
+use crate::runner::{RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
+use crate::workflow::{self, Overrides};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -23,8 +30,48 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run a workflow: the LQR loop in MuJoCo, with progress on stderr.
+    Run(RunArgs),
+    /// Validate a workflow (schema, files, scene sites) without running it.
+    Check(CheckArgs),
     /// Run the scripted expert of a task and print one JSON line per episode.
     Expert(ExpertArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The workflow file (optional with --resume: the run's own workflow.toml).
+    pub file: Option<PathBuf>,
+    /// Progress lines instead of the terminal UI (always so without a terminal).
+    #[arg(long)]
+    pub headless: bool,
+    /// One JSON object per event on stdout; the last is the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Override a workflow key: --set lqr.iterations=5 (a TOML value).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Root folder of the run directories (default: the workflow's run.out).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Exit with code 1 when the final success rate is below this.
+    #[arg(long, value_name = "RATE")]
+    pub require_success: Option<f64>,
+    /// Continue a stopped run from its last completed iteration.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub resume: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// The workflow file.
+    pub file: PathBuf,
+    /// Override a workflow key: --set lqr.iterations=5 (a TOML value).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Print the fully resolved workflow.
+    #[arg(long)]
+    pub print: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -58,7 +105,98 @@ pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Resul
     let matches = command.try_get_matches_from(args)?;
     let cli = Cli::from_arg_matches(&matches)?;
     match cli.command {
+        Command::Run(args) => run_command(&args, out),
+        Command::Check(args) => check_command(&args, out),
         Command::Expert(args) => expert(&args, out),
+    }
+}
+
+fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let overrides = Overrides {
+        sets: args.sets.clone(),
+    };
+    let wf = workflow::check(&args.file, &overrides, &MujocoInspector)?;
+    let text = if args.print {
+        wf.to_toml()
+    } else {
+        format!(
+            "ok: {} ({} on {}, scene {})\n",
+            args.file.display(),
+            wf.method,
+            wf.task.kind,
+            wf.task.scene.display()
+        )
+    };
+    write!(out, "{text}").map_err(|source| Error::Io {
+        action: "write to",
+        path: PathBuf::from("<stdout>"),
+        source,
+    })
+}
+
+/// The stop flag Ctrl-C raises: the run ends after the rollouts in flight;
+/// a second Ctrl-C exits at once.
+fn stop_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let handler_flag = flag.clone();
+        // Without a handler (e.g. one already set by an embedding program)
+        // Ctrl-C keeps its default meaning.
+        let _ = ctrlc::set_handler(move || {
+            if handler_flag.swap(true, Ordering::SeqCst) {
+                eprintln!("crto: aborted");
+                std::process::exit(130);
+            }
+            eprintln!("crto: stopping after the rollouts in flight (Ctrl-C again to abort)");
+        });
+        flag
+    })
+    .clone()
+}
+
+fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let overrides = Overrides {
+        sets: args.sets.clone(),
+    };
+    let file = match (&args.file, &args.resume) {
+        (_, Some(dir)) => dir.join(crate::runner::artifacts::WORKFLOW_FILE),
+        (Some(file), None) => file.clone(),
+        (None, None) => {
+            return Err(Error::Usage(
+                "crto run needs a workflow file (crto run workflows/button-press-lgc.toml) or --resume RUN_DIR".into(),
+            ));
+        }
+    };
+    if let Some(rate) = args.require_success
+        && !(0.0..=1.0).contains(&rate)
+    {
+        return Err(Error::Usage(format!(
+            "--require-success {rate}: expected a success rate between 0 and 1"
+        )));
+    }
+    let wf = workflow::check(&file, &overrides, &MujocoInspector)?;
+    let options = RunOptions {
+        out: args.out.clone(),
+        resume: args.resume.clone(),
+        target_success: args.require_success.unwrap_or(0.9),
+    };
+    let stop = stop_flag();
+    let progress_bar = std::io::stderr().is_terminal();
+    let json: Option<&mut dyn Write> = if args.json { Some(out) } else { None };
+    let mut reporter = Headless::new(std::io::stderr(), json, progress_bar);
+    let summary = run_workflow(&wf, &options, &mut reporter, &stop)?;
+    match summary.outcome {
+        RunOutcome::Interrupted => Err(Error::Interrupted),
+        _ => match (args.require_success, summary.final_success_rate) {
+            (Some(required), rate) if rate.unwrap_or(0.0) < required => {
+                Err(Error::Failed(format!(
+                    "the final success rate {} is below --require-success {required}",
+                    rate.map_or("-".to_owned(), |r| format!("{r:.2}"))
+                )))
+            }
+            _ => Ok(()),
+        },
     }
 }
 

@@ -6,7 +6,9 @@
 
 use std::path::PathBuf;
 
+use crate::runner::{ArtifactError, RunError, RunFailure};
 use crate::sim::SimError;
+use crate::workflow::WorkflowError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -18,6 +20,15 @@ pub enum Error {
     Clap(#[from] clap::Error),
     #[error(transparent)]
     Sim(#[from] SimError),
+    #[error(transparent)]
+    Workflow(#[from] WorkflowError),
+    #[error(transparent)]
+    Run(#[from] RunFailure),
+    /// The user stopped the run; its directory holds what was done.
+    #[error(
+        "interrupted: the run directory keeps every completed iteration; continue it with crto run --resume RUN_DIR"
+    )]
+    Interrupted,
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
         action: &'static str,
@@ -39,17 +50,15 @@ impl Error {
                 | clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => 0,
                 _ => 2,
             },
-            Error::Sim(e) => match e {
-                SimError::SceneNotFound { .. }
-                | SimError::SceneCompile { .. }
-                | SimError::MissingName { .. }
-                | SimError::NotMocap { .. }
-                | SimError::NoTcpSites { .. } => 2,
-                SimError::NonFiniteAction { .. }
-                | SimError::EpisodeOver { .. }
-                | SimError::NotReset
-                | SimError::Unstable { .. } => 1,
-            },
+            Error::Workflow(e) => e.exit_code(),
+            Error::Interrupted => 130,
+            Error::Run(RunFailure::Unsupported(_)) => 2,
+            Error::Run(RunFailure::Setup(RunError::Sim(e))) => sim_exit_code(e),
+            Error::Run(RunFailure::Setup(RunError::Artifact(
+                ArtifactError::NotARun { .. } | ArtifactError::NothingToResume { .. },
+            ))) => 2,
+            Error::Run(_) => 1,
+            Error::Sim(e) => sim_exit_code(e),
             Error::Io { .. } | Error::Failed(_) => 1,
         }
     }
@@ -78,5 +87,19 @@ impl Error {
             Some(hint) => format!("error: {self}; {hint}"),
             None => format!("error: {self}"),
         }
+    }
+}
+
+fn sim_exit_code(e: &SimError) -> i32 {
+    match e {
+        SimError::SceneNotFound { .. }
+        | SimError::SceneCompile { .. }
+        | SimError::MissingName { .. }
+        | SimError::NotMocap { .. }
+        | SimError::NoTcpSites { .. } => 2,
+        SimError::NonFiniteAction { .. }
+        | SimError::EpisodeOver { .. }
+        | SimError::NotReset
+        | SimError::Unstable { .. } => 1,
     }
 }

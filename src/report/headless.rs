@@ -25,8 +25,10 @@ impl<W: Write, J: Write> Headless<W, J> {
         let bar = progress_bar.then(|| {
             let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
             bar.set_style(
-                ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} rollouts {msg}")
-                    .expect("the template is valid"),
+                ProgressStyle::with_template(
+                    "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} rollouts {msg}",
+                )
+                .expect("the template is valid"),
             );
             bar
         });
@@ -134,7 +136,10 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
             RunEventKind::IterationFinished(m) => {
                 let line = iteration_line(m, self.planned_iterations);
                 if let Some(bar) = &self.bar {
-                    bar.set_message(format!("success {:.2} goalDist {:.4}", m.success_rate, m.mean_final_goal_dist));
+                    bar.set_message(format!(
+                        "success {:.2} goalDist {:.4}",
+                        m.success_rate, m.mean_final_goal_dist
+                    ));
                 }
                 self.say(&line);
             }
@@ -149,4 +154,3 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
         }
     }
 }
-

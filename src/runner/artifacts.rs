@@ -6,9 +6,10 @@
 //!   workflow.toml        the fully resolved workflow
 //!   events.jsonl         every RunEvent, one JSON object a line
 //!   memory.jsonl         every transition (x, u, x', feedback)
-//!   iterations.csv       one row of IterationMetrics per iteration
+//!   iterations.csv       one row of IterationMetrics per iteration (reproducible)
+//!   timings.csv          the wall time of each iteration, split
 //!   controller.json      the latest controller
-//!   checkpoint/iter-NNNN.json   optimiser state after iteration NNNN (for --resume)
+//!   checkpoint/iter-NNNN.json   optimiser state after the last iteration (for --resume)
 //!   summary.json         the outcome (rewritten at the end)
 //! ```
 //!
@@ -34,7 +35,10 @@ pub enum ArtifactError {
         source: std::io::Error,
     },
     #[error("{} is not a crto run directory (no {missing})", path.display())]
-    NotARun { path: PathBuf, missing: &'static str },
+    NotARun {
+        path: PathBuf,
+        missing: &'static str,
+    },
     #[error("{} has no completed iteration to resume from (checkpoint/ is empty)", path.display())]
     NothingToResume { path: PathBuf },
     #[error("cannot read {}: {message}", path.display())]
@@ -84,12 +88,14 @@ pub struct RunDir {
     events: LineFile,
     memory: LineFile,
     iterations: LineFile,
+    timings: LineFile,
 }
 
 pub const WORKFLOW_FILE: &str = "workflow.toml";
 pub const EVENTS_FILE: &str = "events.jsonl";
 pub const MEMORY_FILE: &str = "memory.jsonl";
 pub const ITERATIONS_FILE: &str = "iterations.csv";
+pub const TIMINGS_FILE: &str = "timings.csv";
 pub const CONTROLLER_FILE: &str = "controller.json";
 pub const SUMMARY_FILE: &str = "summary.json";
 pub const CHECKPOINT_DIR: &str = "checkpoint";
@@ -117,7 +123,10 @@ impl RunDir {
         fs::create_dir(&checkpoints).map_err(io("create", &checkpoints))?;
         write_atomic(&root.join(WORKFLOW_FILE), workflow_toml.as_bytes())?;
         let mut dir = RunDir::open_files(root)?;
-        dir.write_csv_header()?;
+        dir.iterations
+            .append(&IterationMetrics::CSV_HEADER.join(","))?;
+        dir.timings
+            .append(&IterationMetrics::TIMINGS_HEADER.join(","))?;
         Ok(dir)
     }
 
@@ -137,23 +146,20 @@ impl RunDir {
         }
         // Rows of iterations that ran after the checkpoint are dropped: the
         // resumed run writes them again.
-        let csv = root.join(ITERATIONS_FILE);
-        if csv.is_file() {
-            let text = fs::read_to_string(&csv).map_err(io("read", &csv))?;
-            let kept: Vec<&str> = text
-                .lines()
-                .take(keep_iterations + 1)
-                .filter(|l| !l.is_empty())
-                .collect();
-            let mut body = kept.join("\n");
-            body.push('\n');
-            write_atomic(&csv, body.as_bytes())?;
+        for (file, header) in [
+            (ITERATIONS_FILE, IterationMetrics::CSV_HEADER.join(",")),
+            (TIMINGS_FILE, IterationMetrics::TIMINGS_HEADER.join(",")),
+        ] {
+            let path = root.join(file);
+            let text = fs::read_to_string(&path).unwrap_or_default();
+            let mut body = header + "\n";
+            for line in text.lines().skip(1).take(keep_iterations) {
+                body.push_str(line);
+                body.push('\n');
+            }
+            write_atomic(&path, body.as_bytes())?;
         }
-        let mut dir = RunDir::open_files(root.to_path_buf())?;
-        if !csv.is_file() || fs::metadata(&csv).map(|m| m.len()).unwrap_or(0) == 0 {
-            dir.write_csv_header()?;
-        }
-        Ok(dir)
+        RunDir::open_files(root.to_path_buf())
     }
 
     fn open_files(root: PathBuf) -> Result<RunDir, ArtifactError> {
@@ -161,13 +167,9 @@ impl RunDir {
             events: LineFile::open(root.join(EVENTS_FILE))?,
             memory: LineFile::open(root.join(MEMORY_FILE))?,
             iterations: LineFile::open(root.join(ITERATIONS_FILE))?,
+            timings: LineFile::open(root.join(TIMINGS_FILE))?,
             root,
         })
-    }
-
-    fn write_csv_header(&mut self) -> Result<(), ArtifactError> {
-        self.iterations
-            .append(&IterationMetrics::CSV_HEADER.join(","))
     }
 
     pub fn root(&self) -> &Path {
@@ -185,23 +187,14 @@ impl RunDir {
     }
 
     pub fn append_iteration(&mut self, m: &IterationMetrics) -> Result<(), ArtifactError> {
-        let fields = [
-            m.iteration as f64,
-            m.mean_final_reach_dist,
-            m.mean_final_goal_dist,
-            m.success_rate,
-            m.sample_cost,
-            m.expected_cost,
-            m.eta,
-            m.kl,
-            m.kl_target,
-            m.step_mult,
-            m.simulate_s,
-            m.fit_s,
-            m.optimize_s,
-        ];
-        let line: Vec<String> = fields.iter().map(|v| format!("{v}")).collect();
-        self.iterations.append(&line.join(","))
+        let row = |v: &[f64]| {
+            v.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        self.iterations.append(&row(&m.csv_row()))?;
+        self.timings.append(&row(&m.timings_row()))
     }
 
     pub fn write_json(&self, file: &str, value: &impl Serialize) -> Result<(), ArtifactError> {
@@ -209,17 +202,24 @@ impl RunDir {
         write_atomic(&self.root.join(file), text.as_bytes())
     }
 
-    /// Saves the optimiser state after an iteration (1-based).
+    /// Saves the optimiser state after an iteration (1-based), then removes
+    /// the previous one: a checkpoint holds the GMM prior and the fitted
+    /// models (megabytes), and resuming needs only the last.
     pub fn write_checkpoint(
         &self,
         iteration: usize,
         value: &impl Serialize,
     ) -> Result<(), ArtifactError> {
-        // Compact: checkpoints hold the GMM and the dynamics, and are
-        // written every iteration.
         let text = serde_json::to_string(value).expect("checkpoints serialise");
-        let path = self.root.join(CHECKPOINT_DIR).join(checkpoint_name(iteration));
-        write_atomic(&path, text.as_bytes())
+        let dir = self.root.join(CHECKPOINT_DIR);
+        write_atomic(&dir.join(checkpoint_name(iteration)), text.as_bytes())?;
+        for earlier in 0..iteration {
+            let old = dir.join(checkpoint_name(earlier));
+            if old.exists() {
+                fs::remove_file(&old).map_err(io("remove", &old))?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -271,10 +271,12 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, ArtifactEr
         if line.trim().is_empty() {
             continue;
         }
-        out.push(serde_json::from_str(&line).map_err(|e| ArtifactError::Corrupt {
-            path: path.to_path_buf(),
-            message: format!("line {}: {e}", i + 1),
-        })?);
+        out.push(
+            serde_json::from_str(&line).map_err(|e| ArtifactError::Corrupt {
+                path: path.to_path_buf(),
+                message: format!("line {}: {e}", i + 1),
+            })?,
+        );
     }
     Ok(out)
 }

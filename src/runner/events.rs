@@ -27,6 +27,8 @@ pub enum Phase {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "outcome", rename_all = "snake_case")]
 pub enum RunOutcome {
+    /// Still going (or killed before it could say otherwise).
+    Running,
     /// Every iteration ran.
     Completed,
     /// Stopped by the user (Ctrl-C, `q`) after the rollouts in flight.
@@ -38,6 +40,7 @@ pub enum RunOutcome {
 impl RunOutcome {
     pub fn label(&self) -> &'static str {
         match self {
+            RunOutcome::Running => "running",
             RunOutcome::Completed => "completed",
             RunOutcome::Interrupted => "interrupted",
             RunOutcome::Failed { .. } => "failed",
@@ -74,8 +77,9 @@ pub struct IterationMetrics {
 }
 
 impl IterationMetrics {
-    /// The column names of `iterations.csv`, in order.
-    pub const CSV_HEADER: [&'static str; 13] = [
+    /// The columns of `iterations.csv`: everything a seeded run reproduces
+    /// exactly (wall times go to `timings.csv`, so two runs can be diffed).
+    pub const CSV_HEADER: [&'static str; 10] = [
         "iteration",
         "mean_final_reach_dist",
         "mean_final_goal_dist",
@@ -86,10 +90,57 @@ impl IterationMetrics {
         "kl",
         "kl_target",
         "step_mult",
-        "simulate_s",
-        "fit_s",
-        "optimize_s",
     ];
+    /// The columns of `timings.csv`.
+    pub const TIMINGS_HEADER: [&'static str; 4] =
+        ["iteration", "simulate_s", "fit_s", "optimize_s"];
+
+    pub fn csv_row(&self) -> [f64; 10] {
+        [
+            self.iteration as f64,
+            self.mean_final_reach_dist,
+            self.mean_final_goal_dist,
+            self.success_rate,
+            self.sample_cost,
+            self.expected_cost,
+            self.eta,
+            self.kl,
+            self.kl_target,
+            self.step_mult,
+        ]
+    }
+
+    pub fn timings_row(&self) -> [f64; 4] {
+        [
+            self.iteration as f64,
+            self.simulate_s,
+            self.fit_s,
+            self.optimize_s,
+        ]
+    }
+
+    /// Rebuilds the metrics from the two CSV rows (timings may be missing).
+    pub fn from_rows(row: &[f64], timings: Option<&[f64]>) -> Option<IterationMetrics> {
+        if row.len() != Self::CSV_HEADER.len() {
+            return None;
+        }
+        let t = |i: usize| timings.and_then(|t| t.get(i).copied()).unwrap_or(0.0);
+        Some(IterationMetrics {
+            iteration: row[0] as usize,
+            mean_final_reach_dist: row[1],
+            mean_final_goal_dist: row[2],
+            success_rate: row[3],
+            sample_cost: row[4],
+            expected_cost: row[5],
+            eta: row[6],
+            kl: row[7],
+            kl_target: row[8],
+            step_mult: row[9],
+            simulate_s: t(1),
+            fit_s: t(2),
+            optimize_s: t(3),
+        })
+    }
 }
 
 /// The final word of a run, also written as `summary.json`.

@@ -13,10 +13,10 @@ use std::time::Instant;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
+use super::RunError;
 use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase, RunEventKind};
-use super::rollout::{ACTION_DIM, Policy, Rollout, STATE_DIM, Sampler, State, noise_seed, state_of};
-use super::RunError;
+use super::rollout::{ACTION_DIM, Policy, Rollout, Sampler, State, noise_seed, state_of};
 use crate::lgc::{Cost, CostSum, Lgc, LinearGaussianController, SampleSet, Trajectory};
 use crate::sim::Action;
 
@@ -69,7 +69,11 @@ pub struct BatchStats {
 pub fn batch_stats(rollouts: &[Rollout]) -> BatchStats {
     let n = rollouts.len().max(1) as f64;
     BatchStats {
-        success_rate: rollouts.iter().filter(|r| r.first_success_step().is_some()).count() as f64 / n,
+        success_rate: rollouts
+            .iter()
+            .filter(|r| r.first_success_step().is_some())
+            .count() as f64
+            / n,
         mean_final_reach_dist: rollouts.iter().map(|r| r.last().reach_dist).sum::<f64>() / n,
         mean_final_goal_dist: rollouts.iter().map(|r| r.last().goal_dist).sum::<f64>() / n,
     }
@@ -82,7 +86,10 @@ pub fn sample_set(rollouts: &[Rollout]) -> Result<SampleSet, RunError> {
         .map(|r| {
             Trajectory::new(
                 r.states().map(|x| DVector::from_column_slice(&x)).collect(),
-                r.actions.iter().map(|u| DVector::from_column_slice(u)).collect(),
+                r.actions
+                    .iter()
+                    .map(|u| DVector::from_column_slice(u))
+                    .collect(),
             )
         })
         .collect::<Result<Vec<_>, _>>()?;
@@ -178,6 +185,7 @@ pub fn run_loop(
     mut initial_batch: Option<Vec<Rollout>>,
     emitter: &mut Emitter,
     stop: &AtomicBool,
+    on_iteration: &mut dyn FnMut(&IterationMetrics),
 ) -> Result<LoopEnd, RunError> {
     let cost = &config.cost;
     for iteration in lgc.iteration() + 1..=config.iterations {
@@ -229,6 +237,7 @@ pub fn run_loop(
             lgc.controller(),
         )?;
         emitter.iteration(&metrics)?;
+        on_iteration(&metrics);
     }
     // Evaluate the final controller on fresh noise.
     let seeds: Vec<u64> = (0..config.samples)
@@ -244,20 +253,4 @@ pub fn run_loop(
     Ok(LoopEnd::Completed {
         evaluation: batch_stats(&rollouts),
     })
-}
-
-/// The zero-mean exploration controller: `u ~ N(0, init_var I)` at every
-/// step (GPS's `init_pd` with zero gains).
-pub fn exploration_controller(
-    horizon: usize,
-    init_var: f64,
-) -> Result<LinearGaussianController, RunError> {
-    let gain = nalgebra::DMatrix::zeros(ACTION_DIM, STATE_DIM);
-    let bias = DVector::zeros(ACTION_DIM);
-    let covar = nalgebra::DMatrix::identity(ACTION_DIM, ACTION_DIM) * init_var;
-    Ok(LinearGaussianController::new(
-        vec![gain; horizon],
-        vec![bias; horizon],
-        vec![covar; horizon],
-    )?)
 }

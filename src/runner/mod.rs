@@ -6,7 +6,9 @@ pub mod artifacts;
 pub mod emitter;
 pub mod events;
 pub mod lgc_phase;
+pub mod plan;
 pub mod rollout;
+pub mod run;
 pub mod task_cost;
 
 pub use artifacts::{ArtifactError, RunDir};
@@ -16,6 +18,7 @@ pub use events::{
     RunSummary,
 };
 pub use rollout::{Policy, Rollout, Sampler, State, noise_seed, state_of};
+pub use run::{RunFailure, RunOptions, run_workflow};
 
 /// What stops a run.
 #[derive(Debug, thiserror::Error)]

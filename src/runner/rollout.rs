@@ -76,11 +76,17 @@ impl Rollout {
 
     /// The first step (1-based) after which the task was solved.
     pub fn first_success_step(&self) -> Option<usize> {
-        self.feedback.iter().skip(1).find(|f| f.success).map(|f| f.step)
+        self.feedback
+            .iter()
+            .skip(1)
+            .find(|f| f.success)
+            .map(|f| f.step)
     }
 
     pub fn last(&self) -> &Feedback {
-        self.feedback.last().expect("a rollout holds its reset feedback")
+        self.feedback
+            .last()
+            .expect("a rollout holds its reset feedback")
     }
 }
 

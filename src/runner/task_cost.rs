@@ -95,10 +95,13 @@ mod tests {
         let l = |d2: f64| weights.l1 * d2 + weights.l2 * (d2 + weights.alpha).ln();
         let reach2: f64 = (0..3).map(|i| (tcp[i] - object[i]).powi(2)).sum();
         let goal2 = (object[1] - goal[1]).powi(2);
-        let expected = weights.w_u * u.norm_squared() + weights.w_reach * l(reach2) + weights.w_goal * l(goal2);
+        let expected = weights.w_u * u.norm_squared()
+            + weights.w_reach * l(reach2)
+            + weights.w_goal * l(goal2);
         assert!((out.l - expected).abs() < 1e-12, "{} vs {expected}", out.l);
         // The goal term only sees the object's y.
-        let dreach = weights.w_reach * (2.0 * weights.l1 + 2.0 * weights.l2 / (reach2 + weights.alpha));
+        let dreach =
+            weights.w_reach * (2.0 * weights.l1 + 2.0 * weights.l2 / (reach2 + weights.alpha));
         assert!((out.lx[OBJECT] - dreach * (object[0] - tcp[0])).abs() < 1e-12);
         assert!((out.lx[TCP] - dreach * (tcp[0] - object[0])).abs() < 1e-12);
     }

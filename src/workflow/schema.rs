@@ -101,6 +101,23 @@ pub enum Method {
     Lcct,
 }
 
+impl Method {
+    /// The spelling used in workflow files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Crto => "crto",
+            Method::Lgc => "lgc",
+            Method::Lcct => "lcct",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Which task the scene implements.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
