@@ -32,7 +32,7 @@ fn main() {
             (report.timings, report.em_iterations, report.backward_passes)
         })
         .collect();
-    runs.sort_by(|a, b| a.0.total().cmp(&b.0.total()));
+    runs.sort_by_key(|r| r.0.total());
     let (t, em, passes) = runs[repeats / 2];
     println!(
         "lgc iteration (T {HORIZON}, nx {NX}, nu {NU}, N {N}, GMM buffer {} points), median of {repeats}:",

@@ -30,12 +30,13 @@ fn regenerated_problem_matches_the_dumped_arrays() {
         let x0 = vectors(&format!("noise_x0_{itr:02}"));
         for n in 0..N {
             assert!(rel_err_v(&nz.x0[n], &x0[n]) < 1e-14);
-            for t in 0..HORIZON {
-                assert!(rel_err_v(&nz.eps[n][t], &eps[n][t]) < 1e-14);
+            for (a, b) in nz.eps[n].iter().zip(&eps[n]) {
+                assert!(rel_err_v(a, b) < 1e-14);
             }
-            for t in 0..HORIZON - 1 {
-                assert!(rel_err_v(&nz.w[n][t], &w[n][t]) < 1e-14);
+            for (a, b) in nz.w[n].iter().zip(&w[n]) {
+                assert!(rel_err_v(a, b) < 1e-14);
             }
+            assert_eq!((nz.eps[n].len(), nz.w[n].len()), (HORIZON, HORIZON - 1));
         }
     }
     // The regenerated iteration-0 rollouts are GPS's dumped samples.

@@ -43,6 +43,17 @@ pub struct InitialState {
     pub covar: DMatrix<f64>,
 }
 
+/// One step's fit: p(x' | y) = N(F y + f, W).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFit {
+    /// F, nx × (nx + nu)
+    pub fm: DMatrix<f64>,
+    /// f, nx
+    pub fv: DVector<f64>,
+    /// W, nx × nx
+    pub covar: DMatrix<f64>,
+}
+
 /// The points z_i = [x_t; u_t; x_{t+1}] of every sample at step t, as columns (D × N).
 pub fn step_points(samples: &SampleSet, t: usize) -> DMatrix<f64> {
     let (nx, nu) = (samples.nx(), samples.nu());
@@ -99,7 +110,7 @@ pub fn fit_step(
     prior: Option<&NiwPrior>,
     regularization: f64,
     step: usize,
-) -> Result<(DMatrix<f64>, DVector<f64>, DMatrix<f64>), LgcError> {
+) -> Result<StepFit, LgcError> {
     let (dim, n) = (z.nrows(), z.ncols());
     let nx = dim - ny;
     let nf = n as f64;
@@ -140,9 +151,9 @@ pub fn fit_step(
     let f_t = chol.solve(&s_ab); // Fᵀ, ny × nx
     let fm = f_t.transpose();
     let fv = mean.rows(ny, nx) - &fm * mean.rows(0, ny);
-    let mut w = sigma.view((ny, ny), (nx, nx)) - &fm * &s_aa * &f_t;
-    symmetrise(&mut w);
-    Ok((fm, fv, w))
+    let mut covar = sigma.view((ny, ny), (nx, nx)) - &fm * &s_aa * &f_t;
+    symmetrise(&mut covar);
+    Ok(StepFit { fm, fv, covar })
 }
 
 impl LinearDynamics {
@@ -175,7 +186,8 @@ impl LinearDynamics {
         };
         for t in 0..horizon.saturating_sub(1) {
             let z = step_points(samples, t);
-            let (fm, fv, w) = fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
+            let StepFit { fm, fv, covar: w } =
+                fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
             if fm
                 .iter()
                 .chain(fv.iter())
@@ -306,7 +318,7 @@ mod tests {
             m: 1.0,
             n0: big,
         };
-        let (fm, _, w) = fit_step(&z, ny, Some(&prior), 0.0, 0).unwrap();
+        let StepFit { fm, covar: w, .. } = fit_step(&z, ny, Some(&prior), 0.0, 0).unwrap();
         let expect =
             phi.view((2, 0), (1, 2)) * phi.view((0, 0), (2, 2)).into_owned().try_inverse().unwrap();
         assert!((fm - expect).abs().max() < 1e-6);

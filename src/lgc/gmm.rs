@@ -5,8 +5,10 @@
 //! per-step normal-inverse-Wishart priors. Knows nothing of the regression that
 //! uses them (`dynamics`) or of where samples come from.
 //!
-//! Points are stored one per row (n × D, D = 2nx + nu), so that the per-point
-//! work of EM is a few matrix products per cluster.
+//! Points are stored one per column (D × n, D = 2nx + nu). EM works on the
+//! points centred at their mean and on their stacked outer products
+//! vech(z zᵀ) (D(D+1)/2 × n), so that both the E-step (all Mahalanobis
+//! distances) and the M-step (all cluster moments) are one matrix product each.
 
 use std::collections::VecDeque;
 
@@ -15,7 +17,7 @@ use rand_pcg::Pcg64Mcg;
 use rand_pcg::rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{NiwPrior, add_scaled, symmetrised};
+use super::dynamics::{NiwPrior, add_scaled};
 use super::error::LgcError;
 use super::sample::{SampleSet, Trajectory};
 
@@ -32,11 +34,48 @@ pub struct Gmm {
     pub masses: Vec<f64>,
 }
 
-/// Per-cluster whitening: Σ_k = L Lᵀ; `whiten = L⁻ᵀ` (so that z Lᵀ⁻¹ rows are whitened).
-struct ClusterFactor {
-    whiten: DMatrix<f64>,
+/// Points prepared for batched EM: centred coordinates and vech of their outer products.
+struct Points {
+    /// the centring shift c, D
     shift: DVector<f64>,
-    log_norm: f64,
+    /// z_i − c as columns, D × n
+    centred: DMatrix<f64>,
+    /// vech((z_i − c)(z_i − c)ᵀ) as columns (upper triangle, row-major), D(D+1)/2 × n
+    outer: DMatrix<f64>,
+}
+
+impl Points {
+    fn new(z: &DMatrix<f64>, shift: DVector<f64>) -> Self {
+        let (dim, n) = z.shape();
+        let mut centred = z.clone();
+        for mut col in centred.column_iter_mut() {
+            col -= &shift;
+        }
+        let mut outer = DMatrix::zeros(dim * (dim + 1) / 2, n);
+        for (i, mut q) in outer.column_iter_mut().enumerate() {
+            let c = centred.column(i);
+            let mut r = 0;
+            for a in 0..dim {
+                for b in a..dim {
+                    q[r] = c[a] * c[b];
+                    r += 1;
+                }
+            }
+        }
+        Self {
+            shift,
+            centred,
+            outer,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.centred.ncols()
+    }
+
+    fn dim(&self) -> usize {
+        self.centred.nrows()
+    }
 }
 
 impl Gmm {
@@ -44,161 +83,168 @@ impl Gmm {
         self.means.len()
     }
 
-    fn factors(&self) -> Result<Vec<ClusterFactor>, LgcError> {
-        let dim = self.means[0].len() as f64;
-        (0..self.clusters())
-            .map(|k| {
-                let chol =
-                    self.covars[k]
-                        .clone()
-                        .cholesky()
-                        .ok_or(LgcError::NotPositiveDefinite {
-                            what: "GMM cluster covariance",
-                            step: k,
-                        })?;
-                let l = chol.l();
-                let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
-                let inv_l = l
-                    .solve_lower_triangular(&DMatrix::identity(l.nrows(), l.nrows()))
-                    .expect("a Cholesky factor has a non-zero diagonal");
-                let shift = &inv_l * &self.means[k];
-                Ok(ClusterFactor {
-                    whiten: inv_l.transpose(),
-                    shift,
-                    log_norm: self.masses[k].ln() - 0.5 * log_det - 0.5 * dim * LN_2PI,
-                })
-            })
-            .collect()
-    }
-
-    /// `L_ik = log N(z_i | μ_k, Σ_k) + log π_k` for points as rows (n × D), into `out` (n × K).
-    fn log_joint(
-        &self,
-        z: &DMatrix<f64>,
-        out: &mut DMatrix<f64>,
-        work: &mut DMatrix<f64>,
-    ) -> Result<(), LgcError> {
-        for (k, f) in self.factors()?.iter().enumerate() {
-            work.gemm(1.0, z, &f.whiten, 0.0);
-            let mut col = out.column_mut(k);
-            col.fill(f.log_norm);
-            for j in 0..work.ncols() {
-                let s = f.shift[j];
-                for (o, w) in col.iter_mut().zip(work.column(j).iter()) {
-                    let d = w - s;
-                    *o -= 0.5 * d * d;
+    /// `L_ki = log N(z_i | μ_k, Σ_k) + log π_k` for all clusters and points, K × n:
+    /// `−½ vech-dot(P_k, z zᵀ) + (P_k μ_k)ᵀ z + const_k` in centred coordinates.
+    fn log_joint(&self, pts: &Points) -> Result<DMatrix<f64>, LgcError> {
+        let (k_count, dim) = (self.clusters(), pts.dim());
+        let mut quad = DMatrix::zeros(k_count, pts.outer.nrows());
+        let mut lin = DMatrix::zeros(k_count, dim);
+        let mut constant = DVector::zeros(k_count);
+        for k in 0..k_count {
+            let chol = self.covars[k]
+                .clone()
+                .cholesky()
+                .ok_or(LgcError::NotPositiveDefinite {
+                    what: "GMM cluster covariance",
+                    step: k,
+                })?;
+            let log_det = 2.0
+                * chol
+                    .l_dirty()
+                    .diagonal()
+                    .iter()
+                    .map(|d| d.ln())
+                    .sum::<f64>();
+            let prec = chol.inverse();
+            let mu = &self.means[k] - &pts.shift;
+            let pm = &prec * &mu;
+            let mut r = 0;
+            for a in 0..dim {
+                for b in a..dim {
+                    quad[(k, r)] = if a == b {
+                        -0.5 * prec[(a, a)]
+                    } else {
+                        -prec[(a, b)]
+                    };
+                    r += 1;
                 }
             }
+            lin.row_mut(k).copy_from(&pm.transpose());
+            constant[k] =
+                self.masses[k].ln() - 0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
         }
-        Ok(())
+        let mut out = &lin * &pts.centred;
+        out.gemm(1.0, &quad, &pts.outer, 1.0);
+        for mut col in out.column_iter_mut() {
+            col += &constant;
+        }
+        Ok(out)
     }
 
-    /// Softmax of each row of `logp` in place; returns Σ_i logsumexp_k L_ik.
-    fn normalise_rows(logp: &mut DMatrix<f64>) -> f64 {
+    /// Softmax of each column (point) of `logp` in place; returns Σ_i logsumexp_k L_ki.
+    fn normalise(logp: &mut DMatrix<f64>) -> f64 {
         let mut total = 0.0;
-        for i in 0..logp.nrows() {
-            let mut row = logp.row_mut(i);
-            let max = row.max();
-            let lse = max + row.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
-            row.apply(|v| *v = (*v - lse).exp());
+        for mut col in logp.column_iter_mut() {
+            let max = col.max();
+            let lse = max + col.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
+            col.apply(|v| *v = (*v - lse).exp());
             total += lse;
         }
         total
     }
 
+    /// Weighted moments per cluster from weights (n × K, columns sum to 1):
+    /// `μ_k = Σ_i w_ik z_i`, `Σ_k = Σ_i w_ik z_i z_iᵀ − μ_k μ_kᵀ + reg·I`.
+    fn moments_from_weights(
+        pts: &Points,
+        weights: &DMatrix<f64>,
+        reg: f64,
+    ) -> (Vec<DVector<f64>>, Vec<DMatrix<f64>>) {
+        let dim = pts.dim();
+        let first = &pts.centred * weights;
+        let second = &pts.outer * weights;
+        let mut means = Vec::with_capacity(weights.ncols());
+        let mut covars = Vec::with_capacity(weights.ncols());
+        for k in 0..weights.ncols() {
+            let mu = first.column(k).into_owned();
+            let q = second.column(k);
+            let mut cov = DMatrix::zeros(dim, dim);
+            let mut r = 0;
+            for a in 0..dim {
+                for b in a..dim {
+                    let v = q[r] - mu[a] * mu[b] + if a == b { reg } else { 0.0 };
+                    cov[(a, b)] = v;
+                    cov[(b, a)] = v;
+                    r += 1;
+                }
+            }
+            means.push(mu + &pts.shift);
+            covars.push(cov);
+        }
+        (means, covars)
+    }
+
     /// Randomly assigns each point to a cluster and takes per-cluster moments.
     ///
     /// [Q] fixed: Σ_k is the cluster's own covariance (1/|k|), not GPS's 1/K scaling.
-    /// An empty cluster starts from the moments of all points.
-    fn random_init(z: &DMatrix<f64>, clusters: usize, rng: &mut Pcg64Mcg) -> Self {
-        let (n, dim) = z.shape();
+    /// A cluster with fewer than two points starts from the moments of all points.
+    fn random_init(pts: &Points, clusters: usize, rng: &mut Pcg64Mcg) -> Self {
+        let n = pts.len();
         let labels: Vec<usize> = (0..n)
             .map(|_| (rng.next_u64() % clusters as u64) as usize)
             .collect();
-        let moments = |members: &[usize]| {
-            let sub = DMatrix::from_fn(members.len(), dim, |i, j| z[(members[i], j)]);
-            let mean = sub.row_mean().transpose();
-            let mut c = sub;
-            for (j, mut col) in c.column_iter_mut().enumerate() {
-                col.add_scalar_mut(-mean[j]);
-            }
-            let cov = c.tr_mul(&c) / members.len() as f64 + DMatrix::identity(dim, dim) * 2e-6;
-            (mean, symmetrised(cov))
-        };
-        let all: Vec<usize> = (0..n).collect();
-        let mut gmm = Self {
-            means: vec![],
-            covars: vec![],
-            masses: vec![1.0 / clusters as f64; clusters],
-        };
+        let mut weights = DMatrix::zeros(n, clusters);
         for k in 0..clusters {
-            let members: Vec<usize> = (0..n).filter(|&i| labels[i] == k).collect();
-            let (mean, cov) = moments(if members.len() < 2 { &all } else { &members });
-            gmm.means.push(mean);
-            gmm.covars.push(cov);
+            let count = labels.iter().filter(|&&l| l == k).count();
+            if count < 2 {
+                weights.column_mut(k).fill(1.0 / n as f64);
+            } else {
+                for (i, _) in labels.iter().enumerate().filter(|&(_, &l)| l == k) {
+                    weights[(i, k)] = 1.0 / count as f64;
+                }
+            }
         }
-        gmm
+        let (means, covars) = Self::moments_from_weights(pts, &weights, 2e-6);
+        Self {
+            means,
+            covars,
+            masses: vec![1.0 / clusters as f64; clusters],
+        }
     }
 
-    /// EM on points as rows (GPS's `GMM.update`), from the current parameters.
-    /// Returns the number of E-steps run.
+    /// EM from the current parameters (GPS's `GMM.update`). Returns the E-steps run.
     ///
     /// [Q] fixed: the relative stopping test uses |ll_prev|, so it also stops when
     /// the log-likelihood is negative.
-    fn em(&mut self, z: &DMatrix<f64>, max_iterations: usize) -> Result<usize, LgcError> {
-        let (n, dim) = z.shape();
-        let clusters = self.clusters();
-        let mut logp = DMatrix::zeros(n, clusters);
-        let mut work = DMatrix::zeros(n, dim);
-        let mut work_t = DMatrix::zeros(dim, n);
+    fn em(&mut self, pts: &Points, max_iterations: usize) -> Result<usize, LgcError> {
+        let (n, clusters) = (pts.len(), self.clusters());
         let mut prev_ll = f64::NEG_INFINITY;
         let mut steps = 0;
+        let mut weights = DMatrix::zeros(n, clusters);
         for _ in 0..max_iterations {
             steps += 1;
-            self.log_joint(z, &mut logp, &mut work)?;
-            let ll = Self::normalise_rows(&mut logp);
+            let mut resp = self.log_joint(pts)?;
+            let ll = Self::normalise(&mut resp);
             if ll < prev_ll || (ll - prev_ll).abs() < 1e-5 * prev_ll.abs() {
                 break;
             }
             prev_ll = ll;
             for k in 0..clusters {
-                let total: f64 = logp.column(k).sum();
+                let total: f64 = resp.row(k).sum();
                 self.masses[k] = total / n as f64;
-                let reboot = self.masses[k] < 1e-4 / clusters as f64;
-                let w = if reboot {
-                    DVector::from_element(n, 1.0 / n as f64)
+                let mut col = weights.column_mut(k);
+                if self.masses[k] < 1e-4 / clusters as f64 {
+                    col.fill(1.0 / n as f64);
                 } else {
-                    logp.column(k) / total
-                };
-                let mean = z.tr_mul(&w);
-                let sqrt_w = w.map(f64::sqrt);
-                for j in 0..dim {
-                    let mut col = work.column_mut(j);
-                    col.copy_from(&z.column(j));
-                    col.add_scalar_mut(-mean[j]);
-                    col.component_mul_assign(&sqrt_w);
+                    col.copy_from(&(resp.row(k).transpose() / total));
                 }
-                work.transpose_to(&mut work_t);
-                let mut cov = DMatrix::identity(dim, dim) * 1e-6;
-                cov.gemm(1.0, &work_t, &work, 1.0);
-                self.means[k] = mean;
-                self.covars[k] = symmetrised(cov);
             }
+            (self.means, self.covars) = Self::moments_from_weights(pts, &weights, 1e-6);
         }
         Ok(steps)
     }
 
     /// Mixture moments weighted by the average responsibility of the query points:
     /// `ω_k = mean_i r_ik`, `μ = Σ ω_k μ_k`, `Σ = Σ ω_k [Σ_k + (μ_k−μ)(μ_k−μ)ᵀ]`.
-    fn moments(
+    fn mixture(
         &self,
         resp: &DMatrix<f64>,
-        rows: std::ops::Range<usize>,
+        points: std::ops::Range<usize>,
     ) -> (DVector<f64>, DMatrix<f64>) {
         let dim = self.means[0].len();
-        let count = rows.len() as f64;
+        let count = points.len() as f64;
         let omega: Vec<f64> = (0..self.clusters())
-            .map(|k| resp.column(k).rows_range(rows.clone()).sum() / count)
+            .map(|k| resp.row(k).columns_range(points.clone()).sum() / count)
             .collect();
         let mut mu = DVector::zeros(dim);
         for (k, w) in omega.iter().enumerate() {
@@ -242,7 +288,7 @@ impl Default for GmmPriorConfig {
     }
 }
 
-/// One buffer entry: transition points as rows (n × D) and, for a trajectory, its x_0.
+/// One buffer entry: transition points as columns (D × n) and, for a trajectory, its x_0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct PriorBatch {
     points: DMatrix<f64>,
@@ -275,7 +321,7 @@ impl GmmPrior {
 
     /// Total transition points in the buffer.
     pub fn points(&self) -> usize {
-        self.buffer.iter().map(|b| b.points.nrows()).sum()
+        self.buffer.iter().map(|b| b.points.ncols()).sum()
     }
 
     fn push(&mut self, batch: PriorBatch) {
@@ -290,7 +336,7 @@ impl GmmPrior {
     pub fn add_trajectories<'a>(&mut self, trajectories: impl IntoIterator<Item = &'a Trajectory>) {
         for tr in trajectories {
             let (nx, nu, h) = (tr.nx(), tr.nu(), tr.horizon());
-            let points = DMatrix::from_fn(h.saturating_sub(1), 2 * nx + nu, |t, j| {
+            let points = DMatrix::from_fn(2 * nx + nu, h.saturating_sub(1), |j, t| {
                 if j < nx {
                     tr.states[t][j]
                 } else if j < nx + nu {
@@ -312,7 +358,7 @@ impl GmmPrior {
             return;
         };
         let (nx, nu) = (x.len(), u.len());
-        let points = DMatrix::from_fn(transitions.len(), 2 * nx + nu, |i, j| {
+        let points = DMatrix::from_fn(2 * nx + nu, transitions.len(), |j, i| {
             let (x, u, xn) = &transitions[i];
             if j < nx {
                 x[j]
@@ -335,14 +381,14 @@ impl GmmPrior {
         if total == 0 {
             return Ok(0);
         }
-        let dim = self.buffer[0].points.ncols();
-        let mut z = DMatrix::zeros(total, dim);
-        let mut row = 0;
+        let dim = self.buffer[0].points.nrows();
+        let mut z = DMatrix::zeros(dim, total);
+        let mut col = 0;
         for b in &self.buffer {
-            z.view_mut((row, 0), (b.points.nrows(), dim))
-                .copy_from(&b.points);
-            row += b.points.nrows();
+            z.columns_mut(col, b.points.ncols()).copy_from(&b.points);
+            col += b.points.ncols();
         }
+        let pts = Points::new(&z, z.column_mean());
         let clusters = (total / self.config.min_samples_per_cluster.max(1))
             .min(self.config.max_clusters)
             .max(2);
@@ -352,10 +398,10 @@ impl GmmPrior {
                 let seed =
                     self.config.seed ^ self.initialisations.wrapping_mul(0x9E37_79B9_7F4A_7C15);
                 self.initialisations += 1;
-                Gmm::random_init(&z, clusters, &mut Pcg64Mcg::seed_from_u64(seed))
+                Gmm::random_init(&pts, clusters, &mut Pcg64Mcg::seed_from_u64(seed))
             }
         };
-        let steps = gmm.em(&z, self.config.max_em_iterations)?;
+        let steps = gmm.em(&pts, self.config.max_em_iterations)?;
         self.gmm = Some(gmm);
         Ok(steps)
     }
@@ -372,8 +418,8 @@ impl GmmPrior {
         let (nx, nu, n, horizon) = (samples.nx(), samples.nu(), samples.len(), samples.horizon());
         let dim = 2 * nx + nu;
         let steps = horizon.saturating_sub(1);
-        // All query points of all steps in one matrix: row t·N + i is sample i at step t.
-        let z = DMatrix::from_fn(steps * n, dim, |r, j| {
+        // All query points of all steps in one matrix: column t·N + i is sample i at step t.
+        let z = DMatrix::from_fn(dim, steps * n, |j, r| {
             let (t, tr) = (r / n, &samples.trajectories()[r % n]);
             if j < nx {
                 tr.states[t][j]
@@ -383,16 +429,14 @@ impl GmmPrior {
                 tr.states[t + 1][j - nx - nu]
             }
         });
-        let mut resp = DMatrix::zeros(steps * n, gmm.clusters());
-        let mut work = DMatrix::zeros(steps * n, dim);
-        gmm.log_joint(&z, &mut resp, &mut work)?;
-        Gmm::normalise_rows(&mut resp);
+        let mut resp = gmm.log_joint(&Points::new(&z, z.column_mean()))?;
+        Gmm::normalise(&mut resp);
         let s = self.config.strength;
         let total = self.points() as f64;
         let n0 = (s * (total - dim as f64 - 2.0) / total).max(0.0);
         Ok((0..steps)
             .map(|t| {
-                let (mu0, sigma) = gmm.moments(&resp, t * n..(t + 1) * n);
+                let (mu0, sigma) = gmm.mixture(&resp, t * n..(t + 1) * n);
                 NiwPrior {
                     mu0,
                     phi: sigma * s,
@@ -441,21 +485,22 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
         };
-        DMatrix::from_fn(400, 3, |i, _| if i < 200 { -5.0 } else { 5.0 } + rnd())
+        DMatrix::from_fn(3, 400, |_, i| (if i < 200 { -5.0 } else { 5.0 }) + rnd())
     }
 
     #[test]
     fn em_separates_two_blobs_and_is_deterministic() {
         let z = two_blobs();
+        let pts = Points::new(&z, z.column_mean());
         let start = |seed| {
-            let mut g = Gmm::random_init(&z, 2, &mut Pcg64Mcg::seed_from_u64(seed));
+            let mut g = Gmm::random_init(&pts, 2, &mut Pcg64Mcg::seed_from_u64(seed));
             // Break the symmetry of a random assignment, as a warm start would.
-            g.means[0] = z.row(0).transpose();
-            g.means[1] = z.row(399).transpose();
+            g.means[0] = z.column(0).into_owned();
+            g.means[1] = z.column(399).into_owned();
             g
         };
         let mut a = start(1);
-        let steps = a.em(&z, 100).unwrap();
+        let steps = a.em(&pts, 100).unwrap();
         assert!(steps < 100, "EM did not stop: {steps}");
         let mut means: Vec<f64> = a.means.iter().map(|m| m[0]).collect();
         means.sort_by(f64::total_cmp);
@@ -464,8 +509,10 @@ mod tests {
             "{means:?}"
         );
         assert!(a.masses.iter().all(|p| (p - 0.5).abs() < 1e-6));
+        // Within-blob variance of a uniform on [-0.5, 0.5) is 1/12.
+        assert!((a.covars[0][(1, 1)] - 1.0 / 12.0).abs() < 0.02);
         let mut b = start(1);
-        b.em(&z, 100).unwrap();
+        b.em(&pts, 100).unwrap();
         assert_eq!(a, b);
         assert_ne!(start(1), start(2));
     }
@@ -477,16 +524,37 @@ mod tests {
             covars: vec![DMatrix::from_row_slice(2, 2, &[2.0, 0.5, 0.5, 1.0])],
             masses: vec![0.25],
         };
-        let z = DMatrix::from_row_slice(1, 2, &[0.3, 0.4]);
-        let (mut out, mut work) = (DMatrix::zeros(1, 1), DMatrix::zeros(1, 2));
-        gmm.log_joint(&z, &mut out, &mut work).unwrap();
+        let z = DMatrix::from_column_slice(2, 1, &[0.3, 0.4]);
+        let out = gmm
+            .log_joint(&Points::new(&z, DVector::from_vec(vec![0.1, 7.0])))
+            .unwrap();
         let d = DVector::from_vec(vec![-0.7, 1.4]);
         let cov = &gmm.covars[0];
         let expect = 0.25f64.ln()
             - 0.5 * (d.dot(&(cov.clone().try_inverse().unwrap() * &d)))
             - 0.5 * cov.determinant().ln()
             - LN_2PI;
-        assert!((out[(0, 0)] - expect).abs() < 1e-12);
+        assert!(
+            (out[(0, 0)] - expect).abs() < 1e-12,
+            "{} vs {expect}",
+            out[(0, 0)]
+        );
+    }
+
+    #[test]
+    fn random_init_takes_each_clusters_own_moments() {
+        let z = two_blobs();
+        let pts = Points::new(&z, DVector::zeros(3));
+        let g = Gmm::random_init(&pts, 3, &mut Pcg64Mcg::seed_from_u64(5));
+        // Random halves of both blobs: mean near 0, variance near 25 (not 25/K).
+        for k in 0..3 {
+            assert!(g.means[k][0].abs() < 1.5);
+            assert!(
+                (g.covars[k][(0, 0)] - 25.0).abs() < 2.0,
+                "{}",
+                g.covars[k][(0, 0)]
+            );
+        }
     }
 
     #[test]

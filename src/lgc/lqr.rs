@@ -362,3 +362,224 @@ pub fn eta_search(
     }
     Ok(last.expect("max_iterations ≥ 1 runs at least one pass"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x2};
+
+    fn stream(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
+    const NX: usize = 3;
+    const NU: usize = 2;
+    const T: usize = 8;
+
+    type LinearProblem = (
+        Vec<Matrix3<f64>>,
+        Vec<Matrix3x2<f64>>,
+        Matrix3<f64>,
+        Matrix2<f64>,
+    );
+
+    /// Random time-varying A_t, B_t, with cost ½xᵀQx + ½uᵀRu.
+    fn linear_problem(seed: u64) -> LinearProblem {
+        let mut r = stream(seed);
+        let a = (0..T)
+            .map(|_| Matrix3::from_fn(|i, j| f64::from(u8::from(i == j)) + 0.3 * r()))
+            .collect();
+        let b = (0..T).map(|_| Matrix3x2::from_fn(|_, _| r())).collect();
+        let l = Matrix3::from_fn(|_, _| r());
+        (
+            a,
+            b,
+            l * l.transpose() + Matrix3::identity(),
+            Matrix2::new(0.5, 0.1, 0.1, 0.8),
+        )
+    }
+
+    fn as_lgc(
+        a: &[Matrix3<f64>],
+        b: &[Matrix3x2<f64>],
+        q: &Matrix3<f64>,
+        rr: &Matrix2<f64>,
+    ) -> (LinearDynamics, QuadraticCostModel) {
+        let mut fm = Vec::new();
+        for t in 0..T {
+            let mut f = DMatrix::zeros(NX, NX + NU);
+            if t + 1 < T {
+                f.view_mut((0, 0), (NX, NX)).copy_from(&a[t]);
+                f.view_mut((0, NX), (NX, NU)).copy_from(&b[t]);
+            }
+            fm.push(f);
+        }
+        let dynamics = LinearDynamics {
+            fm,
+            fv: vec![DVector::zeros(NX); T],
+            covar: vec![DMatrix::zeros(NX, NX); T],
+        };
+        let mut cm = DMatrix::zeros(NX + NU, NX + NU);
+        cm.view_mut((0, 0), (NX, NX)).copy_from(q);
+        cm.view_mut((NX, NX), (NU, NU)).copy_from(rr);
+        let cost = QuadraticCostModel {
+            cc: vec![0.0; T],
+            c: vec![DVector::zeros(NX + NU); T],
+            cm: vec![cm; T],
+        };
+        (dynamics, cost)
+    }
+
+    #[test]
+    fn backward_pass_equals_the_discrete_riccati_recursion() {
+        let (a, b, q, rr) = linear_problem(1);
+        let (dynamics, cost) = as_lgc(&a, &b, &q, &rr);
+        let c = lqr_backward(&dynamics, &cost).unwrap();
+        // Riccati: P_{T-1} = Q, K_{T-1} = 0; S = R + BᵀPB, K = −S⁻¹BᵀPA, P ← Q + AᵀPA + AᵀPB K.
+        let mut p = q;
+        assert!(c.gain[T - 1].abs().max() < 1e-14);
+        for t in (0..T - 1).rev() {
+            let s = rr + b[t].transpose() * p * b[t];
+            let s_inv = s.try_inverse().unwrap();
+            let k: Matrix2x3<f64> = -s_inv * b[t].transpose() * p * a[t];
+            let k_lgc = Matrix2x3::from_fn(|i, j| c.gain[t][(i, j)]);
+            let cov = Matrix2::from_fn(|i, j| c.covar[t][(i, j)]);
+            assert!((k_lgc - k).abs().max() < 1e-10, "K at {t}");
+            assert!((cov - s_inv).abs().max() < 1e-10, "Σ at {t}");
+            assert!(c.bias[t].abs().max() < 1e-12);
+            p = q + a[t].transpose() * p * a[t] + a[t].transpose() * p * b[t] * k;
+            p = (p + p.transpose()) * 0.5;
+        }
+    }
+
+    fn some_controller(seed: u64) -> LinearGaussianController {
+        let mut r = stream(seed);
+        LinearGaussianController::new(
+            (0..T)
+                .map(|_| DMatrix::from_fn(NU, NX, |_, _| r()))
+                .collect(),
+            (0..T).map(|_| DVector::from_fn(NU, |_, _| r())).collect(),
+            (0..T)
+                .map(|_| {
+                    let l = DMatrix::from_fn(NU, NU, |_, _| r());
+                    &l * l.transpose() + DMatrix::identity(NU, NU) * 0.5
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
+    fn initial() -> InitialState {
+        InitialState {
+            mean: DVector::from_element(NX, 0.4),
+            covar: DMatrix::identity(NX, NX) * 0.1,
+        }
+    }
+
+    #[test]
+    fn kl_between_identical_controllers_is_zero_and_positive_otherwise() {
+        let (a, b, q, rr) = linear_problem(2);
+        let (dynamics, _) = as_lgc(&a, &b, &q, &rr);
+        let c = some_controller(3);
+        let moments = forward_pass(&c, &dynamics, &initial());
+        assert!(kl_divergence(&c, &c, &moments).abs() < 1e-12);
+        let other = some_controller(4);
+        assert!(kl_divergence(&other, &c, &moments) > 0.1);
+    }
+
+    #[test]
+    fn kl_matches_the_gaussian_closed_form_in_one_dimension() {
+        // x ~ N(m, v); π_new = N(a x + b, s), π_old = N(c x + d, r):
+        // E_x KL = ½[ln(r/s) − 1 + s/r + ((d−b) + (c−a)m)²/r + (c−a)² v/r]
+        let (a, b, s, c, d, r, m, v) = (0.7, -0.2, 0.3, -0.4, 0.5, 1.7, 0.9, 0.25);
+        let ctrl = |k: f64, kv: f64, var: f64| {
+            LinearGaussianController::new(
+                vec![DMatrix::from_element(1, 1, k)],
+                vec![DVector::from_element(1, kv)],
+                vec![DMatrix::from_element(1, 1, var)],
+            )
+            .unwrap()
+        };
+        let dynamics = LinearDynamics {
+            fm: vec![DMatrix::zeros(1, 2)],
+            fv: vec![DVector::zeros(1)],
+            covar: vec![DMatrix::zeros(1, 1)],
+        };
+        let init = InitialState {
+            mean: DVector::from_element(1, m),
+            covar: DMatrix::from_element(1, 1, v),
+        };
+        let new = ctrl(a, b, s);
+        let moments = forward_pass(&new, &dynamics, &init);
+        let kl = kl_divergence(&new, &ctrl(c, d, r), &moments);
+        let dm: f64 = (d - b) + (c - a) * m;
+        let expect = 0.5 * ((r / s).ln() - 1.0 + s / r + dm * dm / r + (c - a) * (c - a) * v / r);
+        assert!((kl - expect).abs() < 1e-12, "{kl} vs {expect}");
+    }
+
+    #[test]
+    fn non_pd_quu_raises_eta_and_recovers() {
+        // No dynamics coupling and C_uu = −I: Q_uu = −I/η + P̄ with P̄ = I is PD only for η > 1.
+        let dynamics = LinearDynamics {
+            fm: vec![DMatrix::zeros(NX, NX + NU); T],
+            fv: vec![DVector::zeros(NX); T],
+            covar: vec![DMatrix::zeros(NX, NX); T],
+        };
+        let mut cm = DMatrix::identity(NX + NU, NX + NU);
+        cm.view_mut((NX, NX), (NU, NU)).fill_diagonal(-1.0);
+        let cost = QuadraticCostModel {
+            cc: vec![0.0; T],
+            c: vec![DVector::from_element(NX + NU, 0.3); T],
+            cm: vec![cm; T],
+        };
+        let old = LinearGaussianController::new(
+            vec![DMatrix::zeros(NU, NX); T],
+            vec![DVector::zeros(NU); T],
+            vec![DMatrix::identity(NU, NU); T],
+        )
+        .unwrap();
+        let config = EtaSearchConfig::default();
+        assert!(lqr_backward(&dynamics, &cost).is_err());
+        let (c, eta, passes) = kl_backward(&dynamics, &cost, &old, 0.5, &config).unwrap();
+        // Retries at 0.5 + 1e-4·2^j: the first above 1 is j = 13.
+        assert!((eta - (0.5 + 1e-4 * 8192.0)).abs() < 1e-12, "eta {eta}");
+        assert_eq!(passes, 15);
+        assert!(c.covar.iter().all(|s| s.clone().cholesky().is_some()));
+        // And the η search carries on from there to its KL target.
+        let outcome = eta_search(&dynamics, &initial(), &cost, &old, 0.5, 1.0, &config).unwrap();
+        assert!(outcome.eta > 1.0 && outcome.converged, "{outcome:?}");
+        assert!((outcome.kl - 1.0).abs() < 0.1);
+        // A cost that no η can fix ends with an error, not a panic.
+        let tight = EtaSearchConfig {
+            max_eta: 0.9,
+            ..config
+        };
+        assert_eq!(
+            kl_backward(&dynamics, &cost, &old, 0.5, &tight).unwrap_err(),
+            LgcError::EtaLimit {
+                eta: 0.5 + 1e-4 * 4096.0,
+                limit: 0.9
+            }
+        );
+    }
+
+    #[test]
+    fn large_eta_keeps_the_old_controller() {
+        let (a, b, q, rr) = linear_problem(5);
+        let (dynamics, cost) = as_lgc(&a, &b, &q, &rr);
+        let old = some_controller(6);
+        let (c, _, _) =
+            kl_backward(&dynamics, &cost, &old, 1e12, &EtaSearchConfig::default()).unwrap();
+        for t in 0..T {
+            assert!((&c.gain[t] - &old.gain[t]).abs().max() < 1e-8);
+            assert!((&c.bias[t] - &old.bias[t]).abs().max() < 1e-8);
+            assert!((&c.covar[t] - &old.covar[t]).abs().max() < 1e-8);
+        }
+    }
+}

@@ -329,3 +329,128 @@ impl Lgc {
         Ok(report)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lgc::cost::{ActionCost, CostTerm, Ramp, StateTargetCost};
+    use crate::lgc::sample::Trajectory;
+    use nalgebra::{DMatrix, DVector};
+
+    const NX: usize = 4;
+    const NU: usize = 2;
+    const T: usize = 12;
+
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
+    fn rollouts(c: &LinearGaussianController, seed: u64) -> SampleSet {
+        let mut r = Rng(seed);
+        let a = DMatrix::from_fn(NX, NX, |i, j| {
+            if i == j {
+                0.95
+            } else {
+                0.05 * ((i + 2 * j) % 3) as f64
+            }
+        });
+        let b = DMatrix::from_fn(NX, NU, |i, j| 0.1 + 0.05 * ((i + j) % 2) as f64);
+        let trajs = (0..5)
+            .map(|_| {
+                let mut x = DVector::from_fn(NX, |_, _| 1.0 + 0.01 * r.uniform());
+                let (mut xs, mut us) = (vec![], vec![]);
+                for t in 0..T {
+                    let u = c.act(t, &x, &DVector::from_fn(NU, |_, _| 1.7 * r.uniform()));
+                    let next = &a * &x + &b * &u + DVector::from_fn(NX, |_, _| 0.01 * r.uniform());
+                    xs.push(std::mem::replace(&mut x, next));
+                    us.push(u);
+                }
+                Trajectory::new(xs, us).unwrap()
+            })
+            .collect();
+        SampleSet::new(trajs).unwrap()
+    }
+
+    fn fresh(prior: PriorKind) -> Lgc {
+        let cost = CostSum::new(vec![
+            CostTerm::StateTarget(StateTargetCost {
+                weights: DVector::from_element(NX, 0.5),
+                target: DVector::zeros(NX),
+                ramp: Ramp::default(),
+            }),
+            CostTerm::Action(ActionCost::uniform(NU, 0.01)),
+        ]);
+        let controller = LinearGaussianController::new(
+            vec![DMatrix::zeros(NU, NX); T],
+            vec![DVector::zeros(NU); T],
+            vec![DMatrix::identity(NU, NU); T],
+        )
+        .unwrap();
+        let config = LgcConfig {
+            prior,
+            gmm: GmmPriorConfig {
+                min_samples_per_cluster: 10,
+                ..GmmPriorConfig::default()
+            },
+            ..LgcConfig::default()
+        };
+        Lgc::new(config, controller, cost)
+    }
+
+    fn strip(mut r: IterationReport) -> IterationReport {
+        r.timings = IterationTimings::default();
+        r
+    }
+
+    #[test]
+    fn checkpoint_round_trip_resumes_identically() {
+        let mut a = fresh(PriorKind::Gmm);
+        let first = a.iterate(&rollouts(a.controller(), 1)).unwrap();
+        assert!(first.predicted_improvement.is_none());
+        let json = serde_json::to_string(&a).unwrap();
+        let mut b: Lgc = serde_json::from_str(&json).unwrap();
+        assert_eq!(a, b);
+        let samples = rollouts(a.controller(), 2);
+        let ra = strip(a.iterate(&samples).unwrap());
+        let rb = strip(b.iterate(&samples).unwrap());
+        assert_eq!(ra, rb);
+        assert!(ra.predicted_improvement.is_some() && ra.actual_improvement.is_some());
+        assert_eq!(a.iteration(), 2);
+    }
+
+    #[test]
+    fn iterations_lower_the_cost_with_and_without_prior() {
+        for prior in [PriorKind::Gmm, PriorKind::None] {
+            let mut lgc = fresh(prior);
+            let mut reports = vec![];
+            for seed in 0..4 {
+                reports.push(lgc.iterate(&rollouts(lgc.controller(), 10 + seed)).unwrap());
+            }
+            let first = reports[0].sample_cost;
+            let last = reports[3].sample_cost;
+            assert!(last < 0.5 * first, "{prior:?}: {first} → {last}");
+            assert!(reports.iter().all(|r| r.kl_converged), "{prior:?}");
+        }
+    }
+
+    #[test]
+    fn a_failed_iteration_leaves_the_state_unchanged() {
+        let mut lgc = fresh(PriorKind::Gmm);
+        lgc.iterate(&rollouts(lgc.controller(), 1)).unwrap();
+        let before = lgc.clone();
+        let short =
+            SampleSet::new(rollouts(lgc.controller(), 2).trajectories()[..1].to_vec()).unwrap();
+        assert_eq!(
+            lgc.iterate(&short).unwrap_err(),
+            LgcError::TooFewSamples { needed: 2, got: 1 }
+        );
+        assert_eq!(lgc, before);
+    }
+}
