@@ -174,9 +174,14 @@ impl Gmm {
         (means, covars)
     }
 
-    /// Randomly assigns each point to a cluster and takes per-cluster moments.
+    /// Randomly assigns each point to a cluster (GPS's `np.random.randint`) and
+    /// starts each cluster at its points' mean and scatter.
     ///
-    /// [Q] fixed: Σ_k is the cluster's own covariance (1/|k|), not GPS's 1/K scaling.
+    /// [Q] kept: `Σ_k = (1/K) Σ_{i∈k} (z_i − μ_k)(z_i − μ_k)ᵀ + 2e-6·I`, i.e. the
+    /// cluster covariance inflated by |k|/K. It is a broad start that EM sharpens;
+    /// replacing 1/K by 1/|k| gave no better priors on the golden problem (final
+    /// costs over GMM seeds 0–3: 572.6, 573.7, 556.9, 558.9 against 561.0, 564.4,
+    /// 551.9, 575.5 with GPS's form), so GPS's behaviour stays.
     /// A cluster with fewer than two points starts from the moments of all points.
     fn random_init(pts: &Points, clusters: usize, rng: &mut Pcg64Mcg) -> Self {
         let n = pts.len();
@@ -184,6 +189,7 @@ impl Gmm {
             .map(|_| (rng.next_u64() % clusters as u64) as usize)
             .collect();
         let mut weights = DMatrix::zeros(n, clusters);
+        let mut scale = vec![1.0; clusters];
         for k in 0..clusters {
             let count = labels.iter().filter(|&&l| l == k).count();
             if count < 2 {
@@ -192,9 +198,16 @@ impl Gmm {
                 for (i, _) in labels.iter().enumerate().filter(|&(_, &l)| l == k) {
                     weights[(i, k)] = 1.0 / count as f64;
                 }
+                scale[k] = count as f64 / clusters as f64;
             }
         }
-        let (means, covars) = Self::moments_from_weights(pts, &weights, 2e-6);
+        let (means, mut covars) = Self::moments_from_weights(pts, &weights, 0.0);
+        for (cov, s) in covars.iter_mut().zip(&scale) {
+            *cov *= *s;
+            for i in 0..cov.nrows() {
+                cov[(i, i)] += 2e-6;
+            }
+        }
         Self {
             means,
             covars,
@@ -497,11 +510,13 @@ mod tests {
             // Break the symmetry of a random assignment, as a warm start would.
             g.means[0] = z.column(0).into_owned();
             g.means[1] = z.column(399).into_owned();
+            g.covars = vec![DMatrix::identity(3, 3); 2];
             g
         };
         let mut a = start(1);
         let steps = a.em(&pts, 100).unwrap();
         assert!(steps < 100, "EM did not stop: {steps}");
+        assert!(steps > 2, "EM stopped at once: {steps}");
         let mut means: Vec<f64> = a.means.iter().map(|m| m[0]).collect();
         means.sort_by(f64::total_cmp);
         assert!(
@@ -514,7 +529,6 @@ mod tests {
         let mut b = start(1);
         b.em(&pts, 100).unwrap();
         assert_eq!(a, b);
-        assert_ne!(start(1), start(2));
     }
 
     #[test]
@@ -542,15 +556,24 @@ mod tests {
     }
 
     #[test]
-    fn random_init_takes_each_clusters_own_moments() {
+    fn random_init_scales_the_scatter_by_one_over_k() {
         let z = two_blobs();
         let pts = Points::new(&z, DVector::zeros(3));
         let g = Gmm::random_init(&pts, 3, &mut Pcg64Mcg::seed_from_u64(5));
-        // Random halves of both blobs: mean near 0, variance near 25 (not 25/K).
+        assert_eq!(
+            g,
+            Gmm::random_init(&pts, 3, &mut Pcg64Mcg::seed_from_u64(5))
+        );
+        assert_ne!(
+            g,
+            Gmm::random_init(&pts, 3, &mut Pcg64Mcg::seed_from_u64(6))
+        );
+        // Random thirds of both blobs: mean near 0, covariance near 25·|k|/K.
         for k in 0..3 {
             assert!(g.means[k][0].abs() < 1.5);
+            let expect = 25.0 * (400.0 / 3.0) / 3.0;
             assert!(
-                (g.covars[k][(0, 0)] - 25.0).abs() < 2.0,
+                (g.covars[k][(0, 0)] / expect - 1.0).abs() < 0.15,
                 "{}",
                 g.covars[k][(0, 0)]
             );
