@@ -71,7 +71,7 @@ fn dynamics_fit_under_the_dumped_prior_matches_gps() {
 fn initial_state_matches_gps() {
     let samples = golden_samples();
     let mut prior = GmmPrior::new(GmmPriorConfig::default());
-    prior.add_trajectories(samples.trajectories());
+    prior.add_trajectories(samples.trajectories()).unwrap();
     let fitted = InitialState::fit(&samples, 1e-6, prior.initial_state().as_ref());
     let (em, es) = (
         rel_err_v(&fitted.mean, &vector("it0_x0mu")),

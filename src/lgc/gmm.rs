@@ -34,38 +34,59 @@ pub struct Gmm {
     pub masses: Vec<f64>,
 }
 
-/// Points prepared for batched EM: centred coordinates and vech of their outer products.
+/// Points per block of vech outer products: the block (D(D+1)/2 × 256, 1 MB at
+/// D = 44) stays in cache, so EM never streams all outer products from memory.
+const BLOCK: usize = 256;
+
+/// Points prepared for batched EM: centred coordinates; the outer products
+/// vech((z_i − c)(z_i − c)ᵀ) are formed block by block when needed.
 struct Points {
     /// the centring shift c, D
     shift: DVector<f64>,
     /// z_i − c as columns, D × n
     centred: DMatrix<f64>,
-    /// vech((z_i − c)(z_i − c)ᵀ) as columns (upper triangle, row-major), D(D+1)/2 × n
-    outer: DMatrix<f64>,
 }
 
 impl Points {
     fn new(z: &DMatrix<f64>, shift: DVector<f64>) -> Self {
-        let (dim, n) = z.shape();
         let mut centred = z.clone();
         for mut col in centred.column_iter_mut() {
             col -= &shift;
         }
-        let mut outer = DMatrix::zeros(dim * (dim + 1) / 2, n);
-        for (i, mut q) in outer.column_iter_mut().enumerate() {
-            let c = centred.column(i);
+        Self { shift, centred }
+    }
+
+    fn vech_len(&self) -> usize {
+        self.dim() * (self.dim() + 1) / 2
+    }
+
+    /// Writes vech(z_i z_iᵀ) (upper triangle, row by row) of points `start..start+len`
+    /// into the first `len` columns of `block`.
+    fn outer_block(&self, start: usize, len: usize, block: &mut DMatrix<f64>) {
+        let dim = self.dim();
+        for j in 0..len {
+            let c = self.centred.column(start + j);
+            let mut q = block.column_mut(j);
             let mut r = 0;
             for a in 0..dim {
+                let ca = c[a];
                 for b in a..dim {
-                    q[r] = c[a] * c[b];
+                    q[r] = ca * c[b];
                     r += 1;
                 }
             }
         }
-        Self {
-            shift,
-            centred,
-            outer,
+    }
+
+    /// Runs `f(start, len, block)` over all points in blocks of [`BLOCK`].
+    fn for_each_block(&self, mut f: impl FnMut(usize, usize, &DMatrix<f64>)) {
+        let mut block = DMatrix::zeros(self.vech_len(), BLOCK.min(self.len()));
+        let mut start = 0;
+        while start < self.len() {
+            let len = BLOCK.min(self.len() - start);
+            self.outer_block(start, len, &mut block);
+            f(start, len, &block);
+            start += len;
         }
     }
 
@@ -87,7 +108,7 @@ impl Gmm {
     /// `−½ vech-dot(P_k, z zᵀ) + (P_k μ_k)ᵀ z + const_k` in centred coordinates.
     fn log_joint(&self, pts: &Points) -> Result<DMatrix<f64>, LgcError> {
         let (k_count, dim) = (self.clusters(), pts.dim());
-        let mut quad = DMatrix::zeros(k_count, pts.outer.nrows());
+        let mut quad = DMatrix::zeros(k_count, pts.vech_len());
         let mut lin = DMatrix::zeros(k_count, dim);
         let mut constant = DVector::zeros(k_count);
         for k in 0..k_count {
@@ -124,7 +145,10 @@ impl Gmm {
                 self.masses[k].ln() - 0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
         }
         let mut out = &lin * &pts.centred;
-        out.gemm(1.0, &quad, &pts.outer, 1.0);
+        pts.for_each_block(|start, len, block| {
+            out.columns_mut(start, len)
+                .gemm(1.0, &quad, &block.columns(0, len), 1.0);
+        });
         for mut col in out.column_iter_mut() {
             col += &constant;
         }
@@ -152,7 +176,10 @@ impl Gmm {
     ) -> (Vec<DVector<f64>>, Vec<DMatrix<f64>>) {
         let dim = pts.dim();
         let first = &pts.centred * weights;
-        let second = &pts.outer * weights;
+        let mut second = DMatrix::zeros(pts.vech_len(), weights.ncols());
+        pts.for_each_block(|start, len, block| {
+            second.gemm(1.0, &block.columns(0, len), &weights.rows(start, len), 1.0);
+        });
         let mut means = Vec::with_capacity(weights.ncols());
         let mut covars = Vec::with_capacity(weights.ncols());
         for k in 0..weights.ncols() {
@@ -273,6 +300,9 @@ impl Gmm {
     }
 }
 
+/// One transition (x_t, u_t, x_{t+1}) for the prior: nx, nu, nx.
+pub type Transition = (DVector<f64>, DVector<f64>, DVector<f64>);
+
 /// Settings of the GMM prior; defaults are those of every GPS MuJoCo example.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -337,16 +367,29 @@ impl GmmPrior {
         self.buffer.iter().map(|b| b.points.ncols()).sum()
     }
 
-    fn push(&mut self, batch: PriorBatch) {
+    fn push(&mut self, batch: PriorBatch) -> Result<(), LgcError> {
+        if let Some(first) = self.buffer.front()
+            && first.points.nrows() != batch.points.nrows()
+        {
+            return Err(LgcError::Shape {
+                what: "GMM prior points (2·nx + nu)",
+                expected: first.points.nrows().to_string(),
+                got: batch.points.nrows().to_string(),
+            });
+        }
         self.buffer.push_back(batch);
         // [Q] fixed: GPS keeps max_samples − 1 trajectories; this keeps max_samples.
         while self.buffer.len() > self.config.max_samples.max(1) {
             self.buffer.pop_front();
         }
+        Ok(())
     }
 
     /// Adds whole trajectories (any horizon ≥ 1, possibly shorter than the optimiser's T).
-    pub fn add_trajectories<'a>(&mut self, trajectories: impl IntoIterator<Item = &'a Trajectory>) {
+    pub fn add_trajectories<'a>(
+        &mut self,
+        trajectories: impl IntoIterator<Item = &'a Trajectory>,
+    ) -> Result<(), LgcError> {
         for tr in trajectories {
             let (nx, nu, h) = (tr.nx(), tr.nu(), tr.horizon());
             let points = DMatrix::from_fn(2 * nx + nu, h.saturating_sub(1), |j, t| {
@@ -361,15 +404,26 @@ impl GmmPrior {
             self.push(PriorBatch {
                 points,
                 initial_state: Some(tr.states[0].clone()),
-            });
+            })?;
         }
+        Ok(())
     }
 
     /// Adds loose transitions (x, u, x') that are not a full trajectory, as one buffer entry.
-    pub fn add_transitions(&mut self, transitions: &[(DVector<f64>, DVector<f64>, DVector<f64>)]) {
+    pub fn add_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError> {
         let Some((x, u, _)) = transitions.first() else {
-            return;
+            return Ok(());
         };
+        if transitions
+            .iter()
+            .any(|(a, b, c)| a.len() != x.len() || b.len() != u.len() || c.len() != x.len())
+        {
+            return Err(LgcError::Shape {
+                what: "GMM prior transitions",
+                expected: format!("x and x' of {}, u of {}", x.len(), u.len()),
+                got: "transitions of varying size".into(),
+            });
+        }
         let (nx, nu) = (x.len(), u.len());
         let points = DMatrix::from_fn(2 * nx + nu, transitions.len(), |j, i| {
             let (x, u, xn) = &transitions[i];
@@ -384,7 +438,7 @@ impl GmmPrior {
         self.push(PriorBatch {
             points,
             initial_state: None,
-        });
+        })
     }
 
     /// Refits the mixture to the buffer: `K = max(2, min(max_clusters, ⌊n / min_samples_per_cluster⌋))`,
@@ -588,9 +642,16 @@ mod tests {
         });
         for k in 0..5 {
             let v = DVector::from_element(1, k as f64);
-            prior.add_transitions(&[(v.clone(), v.clone(), v)]);
+            prior.add_transitions(&[(v.clone(), v.clone(), v)]).unwrap();
         }
         assert_eq!(prior.points(), 3);
         assert_eq!(prior.buffer[0].points[(0, 0)], 2.0);
+        let wide = DVector::from_element(2, 0.0);
+        assert!(
+            prior
+                .add_transitions(&[(wide.clone(), wide.clone(), wide)])
+                .is_err()
+        );
+        assert_eq!(prior.points(), 3);
     }
 }

@@ -24,7 +24,7 @@ pub use cost::{
 };
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
-pub use gmm::{Gmm, GmmPrior, GmmPriorConfig};
+pub use gmm::{Gmm, GmmPrior, GmmPriorConfig, Transition};
 pub use lqr::{EtaSearchConfig, EtaSearchOutcome, JointMoments};
 pub use optimizer::{FittedModel, IterationReport, IterationTimings, Lgc, LgcConfig, PriorKind};
 pub use sample::{SampleSet, Trajectory};

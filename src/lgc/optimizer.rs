@@ -15,7 +15,7 @@ use super::controller::LinearGaussianController;
 use super::cost::{CostSum, QuadraticCostModel};
 use super::dynamics::{InitialState, LinearDynamics};
 use super::error::LgcError;
-use super::gmm::{GmmPrior, GmmPriorConfig};
+use super::gmm::{GmmPrior, GmmPriorConfig, Transition};
 use super::lqr::{self, EtaSearchConfig};
 use super::sample::{SampleSet, Trajectory};
 
@@ -198,20 +198,32 @@ impl Lgc {
     pub fn add_prior_trajectories<'a>(
         &mut self,
         trajectories: impl IntoIterator<Item = &'a Trajectory>,
-    ) {
-        self.prior.add_trajectories(trajectories);
+    ) -> Result<(), LgcError> {
+        let trajectories: Vec<&Trajectory> = trajectories.into_iter().collect();
+        for tr in &trajectories {
+            self.check_dims(tr.nx(), tr.nu())?;
+        }
+        self.prior.add_trajectories(trajectories)
     }
 
     /// Feeds the GMM prior loose transitions (x, u, x') as one buffer entry.
-    pub fn add_prior_transitions(
-        &mut self,
-        transitions: &[(
-            nalgebra::DVector<f64>,
-            nalgebra::DVector<f64>,
-            nalgebra::DVector<f64>,
-        )],
-    ) {
-        self.prior.add_transitions(transitions);
+    pub fn add_prior_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError> {
+        for (x, u, _) in transitions {
+            self.check_dims(x.len(), u.len())?;
+        }
+        self.prior.add_transitions(transitions)
+    }
+
+    fn check_dims(&self, nx: usize, nu: usize) -> Result<(), LgcError> {
+        let c = &self.controller;
+        if (nx, nu) != (c.nx(), c.nu()) {
+            return Err(LgcError::Shape {
+                what: "prior data against the controller",
+                expected: format!("nx {}, nu {}", c.nx(), c.nu()),
+                got: format!("nx {nx}, nu {nu}"),
+            });
+        }
+        Ok(())
     }
 
     fn check_shapes(&self, samples: &SampleSet) -> Result<(), LgcError> {
@@ -250,7 +262,7 @@ impl Lgc {
         let mut prior = self.prior.clone();
         let mut em_iterations = 0;
         if self.config.prior == PriorKind::Gmm {
-            prior.add_trajectories(samples.trajectories());
+            prior.add_trajectories(samples.trajectories())?;
             em_iterations = prior.update()?;
         }
         timings.gmm = clock.elapsed();
@@ -334,6 +346,7 @@ impl Lgc {
 mod tests {
     use super::*;
     use crate::lgc::cost::{ActionCost, CostTerm, Ramp, StateTargetCost};
+    use crate::lgc::gmm::Transition;
     use crate::lgc::sample::Trajectory;
     use nalgebra::{DMatrix, DVector};
 
@@ -438,6 +451,39 @@ mod tests {
             assert!(last < 0.5 * first, "{prior:?}: {first} → {last}");
             assert!(reports.iter().all(|r| r.kl_converged), "{prior:?}");
         }
+    }
+
+    #[test]
+    fn prior_accepts_short_trajectories_and_loose_transitions() {
+        let mut lgc = fresh(PriorKind::Gmm);
+        let extra = rollouts(lgc.controller(), 7);
+        let short = Trajectory::new(
+            extra.trajectories()[0].states[..5].to_vec(),
+            extra.trajectories()[0].actions[..5].to_vec(),
+        )
+        .unwrap();
+        lgc.add_prior_trajectories([&short]).unwrap();
+        let tr = &extra.trajectories()[1];
+        let loose: Vec<Transition> = (0..3)
+            .map(|t| {
+                (
+                    tr.states[t].clone(),
+                    tr.actions[t].clone(),
+                    tr.states[t + 1].clone(),
+                )
+            })
+            .collect();
+        lgc.add_prior_transitions(&loose).unwrap();
+        assert_eq!(lgc.prior().points(), 4 + 3);
+        let wrong = (
+            DVector::zeros(NX + 1),
+            DVector::zeros(NU),
+            DVector::zeros(NX + 1),
+        );
+        assert!(lgc.add_prior_transitions(&[wrong]).is_err());
+        let report = lgc.iterate(&rollouts(lgc.controller(), 8)).unwrap();
+        assert_eq!(lgc.prior().points(), 7 + 5 * (T - 1));
+        assert!(report.em_iterations > 0);
     }
 
     #[test]
