@@ -17,7 +17,7 @@ use rand_pcg::Pcg64Mcg;
 use rand_pcg::rand_core::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{NiwPrior, add_scaled};
+use super::dynamics::{NiwPrior, symmetrised};
 use super::error::LgcError;
 use super::sample::{SampleSet, Trajectory};
 
@@ -63,17 +63,19 @@ impl Points {
     /// Writes vech(z_i z_iᵀ) (upper triangle, row by row) of points `start..start+len`
     /// into the first `len` columns of `block`.
     fn outer_block(&self, start: usize, len: usize, block: &mut DMatrix<f64>) {
-        let dim = self.dim();
+        let (dim, nq) = (self.dim(), self.vech_len());
+        let centred = self.centred.as_slice();
+        let out = block.as_mut_slice();
         for j in 0..len {
-            let c = self.centred.column(start + j);
-            let mut q = block.column_mut(j);
+            let c = &centred[(start + j) * dim..(start + j + 1) * dim];
+            let q = &mut out[j * nq..(j + 1) * nq];
             let mut r = 0;
             for a in 0..dim {
                 let ca = c[a];
-                for b in a..dim {
-                    q[r] = ca * c[b];
-                    r += 1;
+                for (qv, cb) in q[r..r + dim - a].iter_mut().zip(&c[a..]) {
+                    *qv = ca * cb;
                 }
+                r += dim - a;
             }
         }
     }
@@ -274,29 +276,39 @@ impl Gmm {
         Ok(steps)
     }
 
-    /// Mixture moments weighted by the average responsibility of the query points:
-    /// `ω_k = mean_i r_ik`, `μ = Σ ω_k μ_k`, `Σ = Σ ω_k [Σ_k + (μ_k−μ)(μ_k−μ)ᵀ]`.
-    fn mixture(
+    /// Mixture moments for consecutive groups of `size` query points (columns of `resp`),
+    /// weighted by each group's average responsibility: `ω_k = mean_i r_ik`,
+    /// `μ = Σ ω_k μ_k`, `Σ = Σ ω_k [Σ_k + (μ_k−μ)(μ_k−μ)ᵀ] = Σ ω_k (Σ_k + μ_k μ_kᵀ) − μ μᵀ`.
+    /// All groups at once as two matrix products, in coordinates shifted by `shift`
+    /// (a point near the data) to keep the second form well conditioned.
+    fn mixtures(
         &self,
         resp: &DMatrix<f64>,
-        points: std::ops::Range<usize>,
-    ) -> (DVector<f64>, DMatrix<f64>) {
-        let dim = self.means[0].len();
-        let count = points.len() as f64;
-        let omega: Vec<f64> = (0..self.clusters())
-            .map(|k| resp.row(k).columns_range(points.clone()).sum() / count)
-            .collect();
-        let mut mu = DVector::zeros(dim);
-        for (k, w) in omega.iter().enumerate() {
-            mu.axpy(*w, &self.means[k], 1.0);
+        size: usize,
+        shift: &DVector<f64>,
+    ) -> Vec<(DVector<f64>, DMatrix<f64>)> {
+        let (clusters, dim) = (self.clusters(), self.means[0].len());
+        let groups = resp.ncols() / size;
+        let omega = DMatrix::from_fn(clusters, groups, |k, g| {
+            resp.row(k).columns(g * size, size).sum() / size as f64
+        });
+        let means = DMatrix::from_fn(dim, clusters, |a, k| self.means[k][a] - shift[a]);
+        let mut second = DMatrix::zeros(dim * dim, clusters);
+        for k in 0..clusters {
+            let mut m2 = self.covars[k].clone();
+            m2.ger(1.0, &means.column(k), &means.column(k), 1.0);
+            second.column_mut(k).copy_from_slice(m2.as_slice());
         }
-        let mut sigma = DMatrix::zeros(dim, dim);
-        for (k, w) in omega.iter().enumerate() {
-            let d = &self.means[k] - &mu;
-            add_scaled(&mut sigma, *w, &self.covars[k]);
-            sigma.ger(*w, &d, &d, 1.0);
-        }
-        (mu, sigma)
+        let mu = &means * &omega;
+        let sigma = &second * &omega;
+        (0..groups)
+            .map(|g| {
+                let m = mu.column(g);
+                let mut cov = DMatrix::from_column_slice(dim, dim, sigma.column(g).as_slice());
+                cov.ger(-1.0, &m, &m, 1.0);
+                (m + shift, symmetrised(cov))
+            })
+            .collect()
     }
 }
 
@@ -496,20 +508,20 @@ impl GmmPrior {
                 tr.states[t + 1][j - nx - nu]
             }
         });
-        let mut resp = gmm.log_joint(&Points::new(&z, z.column_mean()))?;
+        let shift = z.column_mean();
+        let mut resp = gmm.log_joint(&Points::new(&z, shift.clone()))?;
         Gmm::normalise(&mut resp);
         let s = self.config.strength;
         let total = self.points() as f64;
         let n0 = (s * (total - dim as f64 - 2.0) / total).max(0.0);
-        Ok((0..steps)
-            .map(|t| {
-                let (mu0, sigma) = gmm.mixture(&resp, t * n..(t + 1) * n);
-                NiwPrior {
-                    mu0,
-                    phi: sigma * s,
-                    m: s,
-                    n0,
-                }
+        Ok(gmm
+            .mixtures(&resp, n, &shift)
+            .into_iter()
+            .map(|(mu0, sigma)| NiwPrior {
+                mu0,
+                phi: sigma * s,
+                m: s,
+                n0,
             })
             .collect())
     }
@@ -631,6 +643,35 @@ mod tests {
                 "{}",
                 g.covars[k][(0, 0)]
             );
+        }
+    }
+
+    #[test]
+    fn mixture_moments_match_the_centred_formula() {
+        let z = two_blobs();
+        let pts = Points::new(&z, z.column_mean());
+        let gmm = Gmm::random_init(&pts, 3, &mut Pcg64Mcg::seed_from_u64(2));
+        let mut resp = gmm.log_joint(&pts).unwrap();
+        Gmm::normalise(&mut resp);
+        let resp = resp.columns(0, 8).into_owned();
+        let shift = DVector::from_vec(vec![3.0, -1.0, 0.5]);
+        let got = gmm.mixtures(&resp, 4, &shift);
+        assert_eq!(got.len(), 2);
+        for (g, (mu, sigma)) in got.iter().enumerate() {
+            let omega: Vec<f64> = (0..3)
+                .map(|k| resp.row(k).columns(4 * g, 4).sum() / 4.0)
+                .collect();
+            let mut m = DVector::zeros(3);
+            for k in 0..3 {
+                m += &gmm.means[k] * omega[k];
+            }
+            let mut c = DMatrix::zeros(3, 3);
+            for k in 0..3 {
+                let d = &gmm.means[k] - &m;
+                c += (&gmm.covars[k] + &d * d.transpose()) * omega[k];
+            }
+            assert!((mu - &m).abs().max() < 1e-12);
+            assert!((sigma - &c).abs().max() < 1e-9 * c.abs().max());
         }
     }
 
