@@ -17,7 +17,7 @@ fn main() {
     let p = problem();
     let config = LgcConfig::default();
     let fill = config.gmm.max_samples.div_ceil(N) as u64;
-    let mut lgc = Lgc::new(config, initial_controller(), golden_cost(&p.target));
+    let mut lgc = Lgc::new(config, initial_controller(), golden_cost(&p.target)).unwrap();
     for itr in 0..fill {
         let samples = p.sample(lgc.controller(), &noise(itr));
         lgc.iterate(&samples).expect("warm-up iteration");

@@ -60,7 +60,7 @@ fn ten_iterations_reach_gps_cost() {
         (initial_cost - 5180.8).abs() < 0.1,
         "initial cost {initial_cost}"
     );
-    let mut lgc = Lgc::new(LgcConfig::default(), initial, golden_cost(&p.target));
+    let mut lgc = Lgc::new(LgcConfig::default(), initial, golden_cost(&p.target)).unwrap();
     let mut costs = Vec::new();
     for itr in 0..10u64 {
         let samples = p.sample(lgc.controller(), &noise(itr));

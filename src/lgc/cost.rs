@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::add_scaled;
+use super::error::LgcError;
 use super::sample::{SampleSet, Trajectory};
 
 /// ℓ_t and its derivatives at one (x_t, u_t); terms add into it.
@@ -279,6 +280,51 @@ impl CostSum {
     pub fn new(terms: Vec<CostTerm>) -> Self {
         Self { terms }
     }
+
+    /// Checks every term's sizes against nx and nu.
+    pub fn check_dims(&self, nx: usize, nu: usize) -> Result<(), LgcError> {
+        let shape = |what, expected: String, got: String| {
+            Err(LgcError::Shape {
+                what,
+                expected,
+                got,
+            })
+        };
+        for term in &self.terms {
+            match term {
+                CostTerm::Action(c) if c.weights.len() != nu => {
+                    return shape(
+                        "action cost weights",
+                        nu.to_string(),
+                        c.weights.len().to_string(),
+                    );
+                }
+                CostTerm::StateTarget(c) if c.weights.len() != nx || c.target.len() != nx => {
+                    return shape(
+                        "state target cost",
+                        format!("weights and target of {nx}"),
+                        format!("{} and {}", c.weights.len(), c.target.len()),
+                    );
+                }
+                CostTerm::Distance(c)
+                    if c.selection.ncols() != nx || c.selection.nrows() != c.target.len() =>
+                {
+                    return shape(
+                        "distance cost selection S (D × nx) and target (D)",
+                        format!("D × {nx} and D"),
+                        format!(
+                            "{} × {} and {}",
+                            c.selection.nrows(),
+                            c.selection.ncols(),
+                            c.target.len()
+                        ),
+                    );
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Cost for CostSum {
@@ -450,6 +496,28 @@ mod tests {
             6,
             2,
         );
+    }
+
+    #[test]
+    fn check_dims_names_the_wrong_term() {
+        let cost = CostSum::new(vec![
+            CostTerm::Action(ActionCost::uniform(4, 1.0)),
+            CostTerm::Distance(DistanceCost {
+                selection: hand_minus_object(20),
+                target: DVector::zeros(3),
+                weight: 1.0,
+                l1: 1.0,
+                l2: 1.0,
+                alpha: 1e-3,
+                ramp: Ramp::default(),
+            }),
+        ]);
+        assert!(cost.check_dims(20, 4).is_ok());
+        assert_eq!(
+            cost.check_dims(21, 4).unwrap_err().to_string(),
+            "shape mismatch in distance cost selection S (D × nx) and target (D): expected D × 21 and D, got 3 × 20 and 3"
+        );
+        assert!(cost.check_dims(20, 3).is_err());
     }
 
     #[test]

@@ -662,13 +662,13 @@ mod tests {
                 .map(|k| resp.row(k).columns(4 * g, 4).sum() / 4.0)
                 .collect();
             let mut m = DVector::zeros(3);
-            for k in 0..3 {
-                m += &gmm.means[k] * omega[k];
+            for (mk, w) in gmm.means.iter().zip(&omega) {
+                m += mk * *w;
             }
             let mut c = DMatrix::zeros(3, 3);
-            for k in 0..3 {
-                let d = &gmm.means[k] - &m;
-                c += (&gmm.covars[k] + &d * d.transpose()) * omega[k];
+            for ((mk, ck), w) in gmm.means.iter().zip(&gmm.covars).zip(&omega) {
+                let d = mk - &m;
+                c += (ck + &d * d.transpose()) * *w;
             }
             assert!((mu - &m).abs().max() < 1e-12);
             assert!((sigma - &c).abs().max() < 1e-9 * c.abs().max());

@@ -147,9 +147,15 @@ pub struct Lgc {
 }
 
 impl Lgc {
-    /// Starts from `controller` (e.g. `init_pd`/`init_lqr`) with η = initial_eta and step_mult = 1.
-    pub fn new(config: LgcConfig, controller: LinearGaussianController, cost: CostSum) -> Self {
-        Self {
+    /// Starts from `controller` (e.g. `init_pd`/`init_lqr`) with η = initial_eta and
+    /// step_mult = 1; fails when the cost's sizes do not match the controller's nx, nu.
+    pub fn new(
+        config: LgcConfig,
+        controller: LinearGaussianController,
+        cost: CostSum,
+    ) -> Result<Self, LgcError> {
+        cost.check_dims(controller.nx(), controller.nu())?;
+        Ok(Self {
             prior: GmmPrior::new(config.gmm.clone()),
             eta: config.initial_eta,
             step_mult: 1.0,
@@ -159,7 +165,12 @@ impl Lgc {
             config,
             cost,
             controller,
-        }
+        })
+    }
+
+    /// The cost being minimised.
+    pub fn cost(&self) -> &CostSum {
+        &self.cost
     }
 
     /// The controller that should draw the next samples.
@@ -414,7 +425,7 @@ mod tests {
             },
             ..LgcConfig::default()
         };
-        Lgc::new(config, controller, cost)
+        Lgc::new(config, controller, cost).unwrap()
     }
 
     fn strip(mut r: IterationReport) -> IterationReport {
