@@ -15,6 +15,7 @@ pub mod error;
 pub mod gmm;
 pub mod lqr;
 pub mod optimizer;
+pub mod prior;
 pub mod sample;
 
 pub use controller::{LinearGaussianController, LqrInitConfig, PdInitConfig};
@@ -24,7 +25,8 @@ pub use cost::{
 };
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
-pub use gmm::{Gmm, GmmPrior, GmmPriorConfig, Transition};
+pub use gmm::Gmm;
 pub use lqr::{EtaSearchConfig, EtaSearchOutcome, JointMoments};
 pub use optimizer::{FittedModel, IterationReport, IterationTimings, Lgc, LgcConfig, PriorKind};
+pub use prior::{GmmPrior, GmmPriorConfig, Transition};
 pub use sample::{SampleSet, Trajectory};

@@ -15,8 +15,8 @@ use super::controller::LinearGaussianController;
 use super::cost::{CostSum, QuadraticCostModel};
 use super::dynamics::{InitialState, LinearDynamics};
 use super::error::LgcError;
-use super::gmm::{GmmPrior, GmmPriorConfig, Transition};
 use super::lqr::{self, EtaSearchConfig};
+use super::prior::{GmmPrior, GmmPriorConfig, Transition};
 use super::sample::{SampleSet, Trajectory};
 
 /// Which dynamics prior the regression uses.
@@ -357,7 +357,7 @@ impl Lgc {
 mod tests {
     use super::*;
     use crate::lgc::cost::{ActionCost, CostTerm, Ramp, StateTargetCost};
-    use crate::lgc::gmm::Transition;
+    use crate::lgc::prior::Transition;
     use crate::lgc::sample::Trajectory;
     use nalgebra::{DMatrix, DVector};
 
