@@ -164,3 +164,36 @@ fn eta_search_reaches_the_kl_target() {
         outcome.eta
     );
 }
+
+#[test]
+fn our_gmm_prior_gives_gps_dynamics_within_tolerance() {
+    // GPS's GMM starts from numpy-random assignments, so only a tolerance can be
+    // asked of our own GMM. Median over steps of the relative error, against
+    // what plain regression (no prior) gives.
+    let samples = golden_samples();
+    let mut prior = GmmPrior::new(GmmPriorConfig::default());
+    prior.add_trajectories(samples.trajectories()).unwrap();
+    prior.update().unwrap();
+    let priors = prior.eval(&samples).unwrap();
+    // n0 = (N_pts − D − 2)/N_pts with N_pts = 5·199 = 995, as dumped.
+    assert!((priors[0].n0 - vector("it0_prior_n0")[0]).abs() < 1e-12);
+    let golden = golden_dynamics();
+    let median_errors = |fitted: &LinearDynamics| {
+        let mut ef: Vec<f64> = (0..HORIZON - 1)
+            .map(|t| rel_err(&fitted.fm[t], &golden.fm[t]))
+            .collect();
+        let mut ew: Vec<f64> = (0..HORIZON - 1)
+            .map(|t| rel_err(&fitted.covar[t], &golden.covar[t]))
+            .collect();
+        ef.sort_by(f64::total_cmp);
+        ew.sort_by(f64::total_cmp);
+        (ef[ef.len() / 2], ew[ew.len() / 2])
+    };
+    let (ef, ew) = median_errors(&LinearDynamics::fit(&samples, Some(&priors), 1e-6).unwrap());
+    let (pf, pw) = median_errors(&LinearDynamics::fit(&samples, None, 1e-6).unwrap());
+    println!(
+        "median relative error vs GPS: own GMM prior F {ef:.2e}, W {ew:.2e}; no prior F {pf:.2e}, W {pw:.2e}"
+    );
+    assert!(ef < 0.05 && ew < 0.5, "F {ef:e}, W {ew:e}");
+    assert!(pf > 10.0 * ef);
+}
