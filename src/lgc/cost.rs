@@ -201,7 +201,7 @@ impl Cost for StateTargetCost {
 ///
 /// `S` (D × nx) selects parts of the state, e.g. `[0 … I₃ … −I₃]` for
 /// hand minus object, or one row for a single axis. The Hessian is exact:
-/// GPS's `evallogl2term` drops a factor 2 on the rank-one term [Q]; that is
+/// GPS's `evallogl2term` drops a factor 2 on the rank-one term \[Q\]; that is
 /// fixed here (checked against finite differences in the tests).
 ///
 /// Mapping to GPS's `evallogl2term` (½·l2_gps·d² + ½·l1_gps·log): l1 = l2_gps/2, l2 = l1_gps/2.

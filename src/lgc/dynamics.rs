@@ -94,13 +94,13 @@ pub(crate) fn symmetrised(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// `F = S_ba S_aa⁻¹`, `f = μ̂_b − F μ̂_a`, `W = S_bb − F S_aa Fᵀ`.
 /// With a prior: `Σ = [N Ŝ + Φ + N m/(N+m) (μ̂−μ0)(μ̂−μ0)ᵀ]/(N + n0)` replaces Ŝ.
 ///
-/// Regulariser [Q, not in GPS-SPEC]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
+/// Regulariser \[Q, not in GPS-SPEC\]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
 /// λ to *every* entry of S_aa (λ·11ᵀ), not λI. Kept under a prior, where Φ already
 /// makes S_aa positive definite and the golden test needs GPS's form to agree to
 /// 1e-13; fixed to a true ridge λI without a prior, where λ·11ᵀ would leave S_aa
 /// singular whenever N < nx + nu.
 ///
-/// [Q] kept: the conditioning mean is the empirical μ̂, not the NIW posterior
+/// \[Q\] kept: the conditioning mean is the empirical μ̂, not the NIW posterior
 /// mean. With m ≈ 1 pseudo-observation the difference is a pull of about 1/(N+1)
 /// towards the cluster mean; keeping μ̂ leaves f unbiased on the data and
 /// reproduces GPS's f exactly (the golden test checks it).
@@ -221,7 +221,7 @@ impl InitialState {
     /// `x0sigma = diag(max(var, initial_state_var))` (biased variance), then with a prior
     /// `x0sigma += Φ' + N m'/(N+m') (x0mu−μ0')(x0mu−μ0')ᵀ/(N+n0')`.
     ///
-    /// [Q] kept: Φ' is not divided by (N + n0'), so the prior inflates x0sigma by
+    /// \[Q\] kept: Φ' is not divided by (N + n0'), so the prior inflates x0sigma by
     /// about (1 + nx)·var. This reproduces GPS's x0sigma (golden test) and only
     /// makes the initial-state spread, hence the KL and the cost estimate, more cautious.
     pub fn fit(samples: &SampleSet, initial_state_var: f64, prior: Option<&NiwPrior>) -> Self {

@@ -203,7 +203,7 @@ impl Gmm {
     /// Randomly assigns each point to a cluster (GPS's `np.random.randint`) and
     /// starts each cluster at its points' mean and scatter.
     ///
-    /// [Q] kept: `Σ_k = (1/K) Σ_{i∈k} (z_i − μ_k)(z_i − μ_k)ᵀ + 2e-6·I`, i.e. the
+    /// \[Q\] kept: `Σ_k = (1/K) Σ_{i∈k} (z_i − μ_k)(z_i − μ_k)ᵀ + 2e-6·I`, i.e. the
     /// cluster covariance inflated by |k|/K. It is a broad start that EM sharpens;
     /// replacing 1/K by 1/|k| gave no better priors on the golden problem (final
     /// costs over GMM seeds 0–3: 572.6, 573.7, 556.9, 558.9 against 561.0, 564.4,
@@ -243,7 +243,7 @@ impl Gmm {
 
     /// EM from the current parameters (GPS's `GMM.update`). Returns the E-steps run.
     ///
-    /// [Q] fixed: the relative stopping test uses |ll_prev|, so it also stops when
+    /// \[Q\] fixed: the relative stopping test uses |ll_prev|, so it also stops when
     /// the log-likelihood is negative.
     pub(super) fn em(&mut self, pts: &Points, max_iterations: usize) -> Result<usize, LgcError> {
         let (n, clusters) = (pts.len(), self.clusters());

@@ -95,7 +95,7 @@ impl GmmPrior {
             });
         }
         self.buffer.push_back(batch);
-        // [Q] fixed: GPS keeps max_samples − 1 trajectories; this keeps max_samples.
+        // \[Q\] fixed: GPS keeps max_samples − 1 trajectories; this keeps max_samples.
         while self.buffer.len() > self.config.max_samples.max(1) {
             self.buffer.pop_front();
         }
@@ -193,7 +193,7 @@ impl GmmPrior {
     /// The NIW prior for each step t = 0..T-2 of `samples` (GPS's `eval`):
     /// `μ0 = μ_mix`, `Φ = s Σ_mix`, `m = s`, `n0 = s (n − D − 2)/n`.
     ///
-    /// [Q] fixed: n is the current number of buffered points, not the count stored
+    /// \[Q\] fixed: n is the current number of buffered points, not the count stored
     /// at the last (re)initialisation; n0 is floored at 0 for tiny buffers.
     pub fn eval(&self, samples: &SampleSet) -> Result<Vec<NiwPrior>, LgcError> {
         let gmm = self.gmm.as_ref().ok_or_else(|| {
