@@ -107,10 +107,19 @@ impl Gmm {
     /// `−½ vech-dot(P_k, z zᵀ) + (P_k μ_k)ᵀ z + const_k` in centred coordinates.
     pub(super) fn log_joint(&self, pts: &Points) -> Result<DMatrix<f64>, LgcError> {
         let (k_count, dim) = (self.clusters(), pts.dim());
-        let mut quad = DMatrix::zeros(k_count, pts.vech_len());
-        let mut lin = DMatrix::zeros(k_count, dim);
-        let mut constant = DVector::zeros(k_count);
-        for k in 0..k_count {
+        // Clusters with identical parameters (rebooted ones) share one density row.
+        let source: Vec<usize> = (0..k_count)
+            .map(|k| {
+                (0..k)
+                    .find(|&j| self.means[j] == self.means[k] && self.covars[j] == self.covars[k])
+                    .unwrap_or(k)
+            })
+            .collect();
+        let unique: Vec<usize> = (0..k_count).filter(|&k| source[k] == k).collect();
+        let mut quad = DMatrix::zeros(unique.len(), pts.vech_len());
+        let mut lin = DMatrix::zeros(unique.len(), dim);
+        let mut constant = DVector::zeros(unique.len());
+        for (u, &k) in unique.iter().enumerate() {
             let chol = self.covars[k]
                 .clone()
                 .cholesky()
@@ -131,7 +140,7 @@ impl Gmm {
             let mut r = 0;
             for a in 0..dim {
                 for b in a..dim {
-                    quad[(k, r)] = if a == b {
+                    quad[(u, r)] = if a == b {
                         -0.5 * prec[(a, a)]
                     } else {
                         -prec[(a, b)]
@@ -139,17 +148,21 @@ impl Gmm {
                     r += 1;
                 }
             }
-            lin.row_mut(k).copy_from(&pm.transpose());
-            constant[k] =
-                self.masses[k].ln() - 0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
+            lin.row_mut(u).copy_from(&pm.transpose());
+            constant[u] = -0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
         }
-        let mut out = &lin * &pts.centred;
+        let mut dens = &lin * &pts.centred;
         pts.for_each_block(|start, len, block| {
-            out.columns_mut(start, len)
+            dens.columns_mut(start, len)
                 .gemm(1.0, &quad, &block.columns(0, len), 1.0);
         });
-        for mut col in out.column_iter_mut() {
-            col += &constant;
+        let mut out = DMatrix::zeros(k_count, pts.len());
+        for (k, src) in source.iter().enumerate() {
+            let u = unique.binary_search(src).expect("every source is unique");
+            let c = constant[u] + self.masses[k].ln();
+            for (o, d) in out.row_mut(k).iter_mut().zip(dens.row(u).iter()) {
+                *o = d + c;
+            }
         }
         Ok(out)
     }
@@ -166,38 +179,40 @@ impl Gmm {
         total
     }
 
-    /// Weighted moments per cluster from weights (n × K, columns sum to 1):
-    /// `μ_k = Σ_i w_ik z_i`, `Σ_k = Σ_i w_ik z_i z_iᵀ − μ_k μ_kᵀ + reg·I`.
-    fn moments_from_weights(
+    /// Weighted moments of one cluster, `μ = Σ_i w_i z_i` and
+    /// `Σ = Σ_i w_i (z_i − μ)(z_i − μ)ᵀ + reg·I` (weights summing to 1), taken over
+    /// the points with `w_i > cutoff` only. Responsibilities in a 44-dimensional
+    /// mixture are sharply peaked, so this skips most points; with cutoff 1e-15 the
+    /// dropped weight is below n·1e-15 of the cluster's mass. Centred form, one
+    /// product `Y Yᵀ` with `Y = (z_S − μ)·diag(√w_S)`.
+    fn weighted_moments(
         pts: &Points,
-        weights: &DMatrix<f64>,
+        w: &[f64],
+        cutoff: f64,
         reg: f64,
-    ) -> (Vec<DVector<f64>>, Vec<DMatrix<f64>>) {
+    ) -> (DVector<f64>, DMatrix<f64>) {
         let dim = pts.dim();
-        let first = &pts.centred * weights;
-        let mut second = DMatrix::zeros(pts.vech_len(), weights.ncols());
-        pts.for_each_block(|start, len, block| {
-            second.gemm(1.0, &block.columns(0, len), &weights.rows(start, len), 1.0);
-        });
-        let mut means = Vec::with_capacity(weights.ncols());
-        let mut covars = Vec::with_capacity(weights.ncols());
-        for k in 0..weights.ncols() {
-            let mu = first.column(k).into_owned();
-            let q = second.column(k);
-            let mut cov = DMatrix::zeros(dim, dim);
-            let mut r = 0;
-            for a in 0..dim {
-                for b in a..dim {
-                    let v = q[r] - mu[a] * mu[b] + if a == b { reg } else { 0.0 };
-                    cov[(a, b)] = v;
-                    cov[(b, a)] = v;
-                    r += 1;
-                }
-            }
-            means.push(mu + &pts.shift);
-            covars.push(cov);
+        let kept: Vec<usize> = (0..pts.len()).filter(|&i| w[i] > cutoff).collect();
+        let mut mu = DVector::zeros(dim);
+        for &i in &kept {
+            mu.axpy(w[i], &pts.centred.column(i), 1.0);
         }
-        (means, covars)
+        let mut y = DMatrix::zeros(dim, kept.len());
+        for (j, &i) in kept.iter().enumerate() {
+            let root = w[i].sqrt();
+            for (o, (z, m)) in y
+                .column_mut(j)
+                .iter_mut()
+                .zip(pts.centred.column(i).iter().zip(mu.iter()))
+            {
+                *o = (z - m) * root;
+            }
+        }
+        let mut cov = &y * y.transpose();
+        for a in 0..dim {
+            cov[(a, a)] += reg;
+        }
+        (mu + &pts.shift, symmetrised(cov))
     }
 
     /// Randomly assigns each point to a cluster (GPS's `np.random.randint`) and
@@ -214,25 +229,26 @@ impl Gmm {
         let labels: Vec<usize> = (0..n)
             .map(|_| (rng.next_u64() % clusters as u64) as usize)
             .collect();
-        let mut weights = DMatrix::zeros(n, clusters);
-        let mut scale = vec![1.0; clusters];
+        let mut means = Vec::with_capacity(clusters);
+        let mut covars = Vec::with_capacity(clusters);
         for k in 0..clusters {
             let count = labels.iter().filter(|&&l| l == k).count();
-            if count < 2 {
-                weights.column_mut(k).fill(1.0 / n as f64);
+            let (w, scale) = if count < 2 {
+                (vec![1.0 / n as f64; n], 1.0)
             } else {
-                for (i, _) in labels.iter().enumerate().filter(|&(_, &l)| l == k) {
-                    weights[(i, k)] = 1.0 / count as f64;
-                }
-                scale[k] = count as f64 / clusters as f64;
-            }
-        }
-        let (means, mut covars) = Self::moments_from_weights(pts, &weights, 0.0);
-        for (cov, s) in covars.iter_mut().zip(&scale) {
-            *cov *= *s;
+                let w = labels
+                    .iter()
+                    .map(|&l| if l == k { 1.0 / count as f64 } else { 0.0 })
+                    .collect();
+                (w, count as f64 / clusters as f64)
+            };
+            let (mu, mut cov) = Self::weighted_moments(pts, &w, 0.0, 0.0);
+            cov *= scale;
             for i in 0..cov.nrows() {
                 cov[(i, i)] += 2e-6;
             }
+            means.push(mu);
+            covars.push(cov);
         }
         Self {
             means,
@@ -249,7 +265,6 @@ impl Gmm {
         let (n, clusters) = (pts.len(), self.clusters());
         let mut prev_ll = f64::NEG_INFINITY;
         let mut steps = 0;
-        let mut weights = DMatrix::zeros(n, clusters);
         for _ in 0..max_iterations {
             steps += 1;
             let mut resp = self.log_joint(pts)?;
@@ -258,17 +273,23 @@ impl Gmm {
                 break;
             }
             prev_ll = ll;
+            // Rebooted clusters all take the moments of all points: computed once.
+            let mut uniform = None;
             for k in 0..clusters {
-                let total: f64 = resp.row(k).sum();
+                let row: Vec<f64> = resp.row(k).iter().copied().collect();
+                let total: f64 = row.iter().sum();
                 self.masses[k] = total / n as f64;
-                let mut col = weights.column_mut(k);
-                if self.masses[k] < 1e-4 / clusters as f64 {
-                    col.fill(1.0 / n as f64);
+                (self.means[k], self.covars[k]) = if self.masses[k] < 1e-4 / clusters as f64 {
+                    uniform
+                        .get_or_insert_with(|| {
+                            Self::weighted_moments(pts, &vec![1.0 / n as f64; n], 0.0, 1e-6)
+                        })
+                        .clone()
                 } else {
-                    col.copy_from(&(resp.row(k).transpose() / total));
-                }
+                    let w: Vec<f64> = row.iter().map(|r| r / total).collect();
+                    Self::weighted_moments(pts, &w, 1e-15, 1e-6)
+                };
             }
-            (self.means, self.covars) = Self::moments_from_weights(pts, &weights, 1e-6);
         }
         Ok(steps)
     }
@@ -377,6 +398,25 @@ mod tests {
             "{} vs {expect}",
             out[(0, 0)]
         );
+        // A duplicated (rebooted) cluster shares the density, with its own mass.
+        let twin = Gmm {
+            means: vec![
+                gmm.means[0].clone(),
+                DVector::zeros(2),
+                gmm.means[0].clone(),
+            ],
+            covars: vec![
+                gmm.covars[0].clone(),
+                DMatrix::identity(2, 2),
+                gmm.covars[0].clone(),
+            ],
+            masses: vec![0.25, 0.5, 0.25 * 3.0],
+        };
+        let out3 = twin.log_joint(&Points::new(&z, DVector::zeros(2))).unwrap();
+        assert!((out3[(0, 0)] - expect).abs() < 1e-12);
+        assert!((out3[(2, 0)] - expect - 3f64.ln()).abs() < 1e-12);
+        let unit = 0.5f64.ln() - 0.5 * z.column(0).norm_squared() - LN_2PI;
+        assert!((out3[(1, 0)] - unit).abs() < 1e-12);
     }
 
     #[test]
