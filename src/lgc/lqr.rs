@@ -319,6 +319,8 @@ pub struct EtaSearchOutcome {
 /// [min_eta, max_eta] reset on every call, run the backward pass, measure the
 /// KL under the new controller's own state distribution, and move η by a
 /// geometric bisection capped at one decade per step until |KL − ε| < 0.1 ε.
+/// Returns the last controller with the η that produced it (GPS returns the
+/// already-updated η when the loop ends unconverged; the difference only shows then).
 pub fn eta_search(
     dynamics: &LinearDynamics,
     initial: &InitialState,

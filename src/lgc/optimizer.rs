@@ -434,6 +434,14 @@ mod tests {
     }
 
     #[test]
+    fn state_and_reports_cross_threads() {
+        fn send_sync<T: Send + Sync + 'static>() {}
+        send_sync::<Lgc>();
+        send_sync::<IterationReport>();
+        send_sync::<LgcError>();
+    }
+
+    #[test]
     fn checkpoint_round_trip_resumes_identically() {
         let mut a = fresh(PriorKind::Gmm);
         let first = a.iterate(&rollouts(a.controller(), 1)).unwrap();
