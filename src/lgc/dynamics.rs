@@ -298,6 +298,28 @@ mod tests {
     }
 
     #[test]
+    fn regression_on_noisy_rollouts_recovers_a_b_and_the_noise() {
+        // x' = A x + B u + σ w with uniform w (variance 1/3): W → σ²/3 · I as N grows.
+        let (nx, nu, n, sigma) = (3, 2, 4000, 0.05);
+        let mut rnd = stream(9);
+        let a = DMatrix::from_fn(nx, nx, |_, _| 0.5 * rnd());
+        let b = DMatrix::from_fn(nx, nu, |_, _| rnd());
+        let trajs = (0..n)
+            .map(|_| {
+                let x0 = DVector::from_fn(nx, |_, _| rnd());
+                let us: Vec<_> = (0..2).map(|_| DVector::from_fn(nu, |_, _| rnd())).collect();
+                let x1 = &a * &x0 + &b * &us[0] + DVector::from_fn(nx, |_, _| sigma * rnd());
+                Trajectory::new(vec![x0, x1], us).unwrap()
+            })
+            .collect();
+        let dynamics = LinearDynamics::fit(&SampleSet::new(trajs).unwrap(), None, 1e-6).unwrap();
+        assert!((dynamics.fm[0].columns(0, nx) - &a).abs().max() < 0.01);
+        assert!((dynamics.fm[0].columns(nx, nu) - &b).abs().max() < 0.01);
+        let w_expect = DMatrix::identity(nx, nx) * (sigma * sigma / 3.0);
+        assert!((&dynamics.covar[0] - w_expect).abs().max() < 0.1 * sigma * sigma / 3.0);
+    }
+
+    #[test]
     fn a_strong_prior_pulls_the_fit_to_its_conditional() {
         // With N tiny against the prior's weight, Σ → Φ/n0, so F → Φ_ba Φ_aa⁻¹.
         let (ny, nx) = (2, 1);
