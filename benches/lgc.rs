@@ -4,10 +4,10 @@
 #[path = "../tests/lgc_common.rs"]
 mod common;
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::*;
-use crto::lgc::{IterationTimings, Lgc, LgcConfig};
+use crto::lgc::{EtaSearchConfig, IterationTimings, Lgc, LgcConfig, lqr};
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
@@ -56,5 +56,37 @@ fn main() {
         "  eta search     {:8.2} ms  ({passes} backward passes, {:.2} ms per pass + forward)",
         ms(t.eta_search),
         ms(t.eta_search) / passes.max(1) as f64
+    );
+
+    // The pieces of one η-search round, on the model of the timed iteration.
+    let mut state = lgc.clone();
+    state.iterate(&samples).expect("iteration");
+    let model = state.latest_model().expect("a fitted model");
+    let old = lgc.controller();
+    let reps = 50;
+    let clock = Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(
+            lqr::kl_backward(
+                &model.dynamics,
+                &model.cost,
+                old,
+                1.0,
+                &EtaSearchConfig::default(),
+            )
+            .expect("PD"),
+        );
+    }
+    let backward = clock.elapsed() / reps;
+    let clock = Instant::now();
+    for _ in 0..reps {
+        let moments = lqr::forward_pass(state.controller(), &model.dynamics, &model.initial_state);
+        std::hint::black_box(lqr::kl_divergence(state.controller(), old, &moments));
+    }
+    let forward = clock.elapsed() / reps;
+    println!(
+        "  per η round: backward pass {:.3} ms, forward pass + KL {:.3} ms",
+        ms(backward),
+        ms(forward)
     );
 }
