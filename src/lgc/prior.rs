@@ -281,4 +281,30 @@ mod tests {
         );
         assert_eq!(prior.points(), 3);
     }
+
+    #[test]
+    fn a_tiny_buffer_still_gives_finite_priors() {
+        let x = |v: f64| DVector::from_vec(vec![v, -v]);
+        let u = |v: f64| DVector::from_vec(vec![0.5 * v]);
+        let tr =
+            Trajectory::new(vec![x(0.1), x(0.2), x(0.4)], vec![u(1.0), u(2.0), u(0.0)]).unwrap();
+        let other =
+            Trajectory::new(vec![x(0.3), x(0.1), x(0.0)], vec![u(-1.0), u(0.5), u(0.0)]).unwrap();
+        let mut prior = GmmPrior::new(GmmPriorConfig::default());
+        prior.add_trajectories([&tr, &other]).unwrap();
+        assert!(prior.update().unwrap() >= 1);
+        assert_eq!(prior.gmm().unwrap().clusters(), 2);
+        let set = SampleSet::new(vec![tr, other]).unwrap();
+        let priors = prior.eval(&set).unwrap();
+        assert_eq!(priors.len(), 2);
+        // 4 points in D = 5: n0 = (4 − 5 − 2)/4 < 0 is floored at 0.
+        assert!(
+            priors
+                .iter()
+                .all(|p| p.n0 == 0.0 && p.phi.iter().all(|v| v.is_finite()))
+        );
+        let x0 = prior.initial_state().unwrap();
+        assert_eq!(x0.m, 2.0);
+        assert!((x0.mu0[0] - 0.2).abs() < 1e-15);
+    }
 }
