@@ -189,7 +189,7 @@ impl LinearGaussianController {
 
 /// Settings of [`LinearGaussianController::init_pd`], GPS defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct PdInitConfig {
     pub init_var: f64,
     pub pos_gains: f64,
@@ -208,7 +208,7 @@ impl Default for PdInitConfig {
 
 /// Settings of [`LinearGaussianController::init_lqr`], GPS defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct LqrInitConfig {
     pub init_var: f64,
     pub stiffness: f64,

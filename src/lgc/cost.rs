@@ -97,7 +97,7 @@ pub enum RampKind {
 
 /// The ramp r_t, with `r_{T-1} *= final_multiplier` (GPS's `wp_final_multiplier`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Ramp {
     pub kind: RampKind,
     pub final_multiplier: f64,

@@ -226,7 +226,7 @@ pub fn lqr_backward(
 
 /// Settings of the η search, GPS defaults (`traj_opt/config.py`, `traj_opt_utils.py`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct EtaSearchConfig {
     /// lower end of the bracket (`min_eta`)
     pub min_eta: f64,

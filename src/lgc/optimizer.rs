@@ -32,7 +32,7 @@ pub enum PriorKind {
 
 /// Settings of the LGC optimiser; defaults are GPS's (`algorithm/config.py`, mjc_example).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct LgcConfig {
     /// per-step KL bound; the total bound is ε = kl_step · step_mult · T
     pub kl_step: f64,
@@ -431,6 +431,23 @@ mod tests {
     fn strip(mut r: IterationReport) -> IterationReport {
         r.timings = IterationTimings::default();
         r
+    }
+
+    #[test]
+    fn config_keys_default_to_gps_values() {
+        let c: LgcConfig = serde_json::from_str(r#"{"kl_step": 0.5, "gmm": {"seed": 7}}"#).unwrap();
+        assert_eq!(c.kl_step, 0.5);
+        assert_eq!(c.gmm.seed, 7);
+        assert_eq!(c.gmm.max_clusters, 20);
+        assert_eq!(
+            (c.min_step_mult, c.max_step_mult, c.prior),
+            (0.01, 10.0, PriorKind::Gmm)
+        );
+        let err = serde_json::from_str::<LgcConfig>(r#"{"kl_stepp": 0.5}"#).unwrap_err();
+        assert!(
+            err.to_string().starts_with("unknown field `kl_stepp`"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub type Transition = (DVector<f64>, DVector<f64>, DVector<f64>);
 
 /// Settings of the GMM prior; defaults are those of every GPS MuJoCo example.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct GmmPriorConfig {
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
