@@ -221,6 +221,29 @@ pub struct DistanceCost {
     /// α > 0
     pub alpha: f64,
     pub ramp: Ramp,
+    /// which Hessian to report (exact by default)
+    #[serde(default)]
+    pub curvature: Curvature,
+}
+
+/// The Hessian a [`DistanceCost`] reports.
+///
+/// The log term is concave along the residual for d² > α, so the exact Hessian
+/// is indefinite in a band around the target (with GPS's mjc weights, for
+/// d between ~3 mm and 10 cm). The LQR copes (η rises until Q_uu is positive
+/// definite), but on a point mass that band made the iterates oscillate
+/// around the goal (tests/lgc_distance.rs). `NonNegative` clamps the radial
+/// curvature c1 − β d² at 0, a Gauss-Newton-like model that keeps ℓ's value and
+/// gradient exact. (GPS's dropped factor 2 happens to have the same effect:
+/// its radial curvature is 2·l2·α/(d²+α)² ≥ 0.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Curvature {
+    /// the exact second derivative
+    #[default]
+    Exact,
+    /// the exact one with negative radial curvature clamped to 0 (positive semi-definite)
+    NonNegative,
 }
 
 impl Cost for DistanceCost {
@@ -240,13 +263,18 @@ impl Cost for DistanceCost {
         let d2 = rho.norm_squared();
         let inv = 1.0 / (d2 + self.alpha);
         out.l += s * (self.l1 * d2 + self.l2 * (d2 + self.alpha).ln());
-        // g = Sᵀρ; ∂ℓ/∂x = s·c1·g, ∂²ℓ/∂x² = s·(c1·SᵀS − 4·l2/(d²+α)²·g gᵀ)
+        // g = Sᵀρ; ∂ℓ/∂x = s·c1·g, ∂²ℓ/∂x² = s·(c1·SᵀS − β·g gᵀ) with β = 4·l2/(d²+α)²
         let g = self.selection.tr_mul(&rho);
         let c1 = 2.0 * self.l1 + 2.0 * self.l2 * inv;
+        let mut beta = 4.0 * self.l2 * inv * inv;
+        if self.curvature == Curvature::NonNegative && d2 > 0.0 {
+            // radial curvature c1 − β d² clamped at 0
+            beta = beta.min(c1 / d2);
+        }
         out.lx.axpy(s * c1, &g, 1.0);
         out.lxx
             .gemm_tr(s * c1, &self.selection, &self.selection, 1.0);
-        out.lxx.ger(-4.0 * s * self.l2 * inv * inv, &g, &g, 1.0);
+        out.lxx.ger(-s * beta, &g, &g, 1.0);
     }
 }
 
@@ -477,8 +505,42 @@ mod tests {
                 kind: RampKind::Quadratic,
                 final_multiplier: 3.0,
             },
+            curvature: Curvature::Exact,
         });
         fd_check(&cost, 20, 4);
+    }
+
+    #[test]
+    fn non_negative_curvature_is_psd_and_exact_where_convex() {
+        let term = |curvature, l2| DistanceCost {
+            selection: hand_minus_object(20),
+            target: DVector::zeros(3),
+            weight: 1.0,
+            l1: 5.0,
+            l2,
+            alpha: 1e-5,
+            ramp: Ramp::default(),
+            curvature,
+        };
+        let hessian = |c: &DistanceCost, gap: f64| {
+            let mut x = DVector::zeros(20);
+            x[14] = gap;
+            x[15] = 0.5 * gap;
+            let mut out = StepCost::zeros(20, 4);
+            c.add_step(0, 1, &x, &DVector::zeros(4), &mut out);
+            out
+        };
+        // d ≈ 3.4 cm lies in the concave band of the log term: exact is indefinite.
+        let exact = hessian(&term(Curvature::Exact, 0.05), 0.03);
+        let clamped = hessian(&term(Curvature::NonNegative, 0.05), 0.03);
+        let min_eig = |m: &DMatrix<f64>| m.clone().symmetric_eigen().eigenvalues.min();
+        assert!(min_eig(&exact.lxx) < -1.0);
+        assert!(min_eig(&clamped.lxx) > -1e-9);
+        assert_eq!((exact.l, &exact.lx), (clamped.l, &clamped.lx));
+        // Far away (d = 0.5) the log term is convex enough: both agree.
+        let far_exact = hessian(&term(Curvature::Exact, 0.05), 0.5);
+        let far_clamped = hessian(&term(Curvature::NonNegative, 0.05), 0.5);
+        assert_eq!(far_exact, far_clamped);
     }
 
     #[test]
@@ -510,6 +572,7 @@ mod tests {
                 l2: 1.0,
                 alpha: 1e-3,
                 ramp: Ramp::default(),
+                curvature: Curvature::Exact,
             }),
         ]);
         assert!(cost.check_dims(20, 4).is_ok());

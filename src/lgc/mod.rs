@@ -10,7 +10,7 @@
 //!
 //! | quirk | decision |
 //! |---|---|
-//! | log-term Hessian misses a factor 2 (§b.3) | fixed: exact Hessian ([`DistanceCost`]) |
+//! | log-term Hessian misses a factor 2 (§b.3) | fixed: exact Hessian by default; [`Curvature::NonNegative`] clamps its concave radial part instead (converges far better on the point-mass test) |
 //! | NIW conditioning uses the empirical mean (§a.2) | kept ([`dynamics::fit_step`]) |
 //! | regulariser λ·11ᵀ on S_aa (not in the spec; GPS's `sig_reg[it, it] = λ`) | kept under a prior, λI without ([`dynamics::fit_step`]) |
 //! | buffer keeps `max_samples − 1` trajectories (§a.3) | fixed: keeps `max_samples` ([`GmmPrior`]) |
@@ -46,8 +46,8 @@ pub mod sample;
 
 pub use controller::{LinearGaussianController, LqrInitConfig, PdInitConfig};
 pub use cost::{
-    ActionCost, Cost, CostSum, CostTerm, DistanceCost, QuadraticCostModel, Ramp, RampKind,
-    StateTargetCost, StepCost,
+    ActionCost, Cost, CostSum, CostTerm, Curvature, DistanceCost, QuadraticCostModel, Ramp,
+    RampKind, StateTargetCost, StepCost,
 };
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
