@@ -4,7 +4,7 @@
 //! holds `x_0..x_{T-1}` and `u_0..u_{T-1}` (the final action is kept, as GPS
 //! does, because the cost charges it).
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::error::LgcError;
@@ -36,6 +36,12 @@ impl Trajectory {
             });
         }
         Ok(Self { states, actions })
+    }
+
+    /// Builds a trajectory from X (T × nx) and U (T × nu), one step per row.
+    pub fn from_rows(states: &DMatrix<f64>, actions: &DMatrix<f64>) -> Result<Self, LgcError> {
+        let rows = |m: &DMatrix<f64>| m.row_iter().map(|r| r.transpose()).collect();
+        Self::new(rows(states), rows(actions))
     }
 
     /// Number of steps T.
@@ -102,5 +108,24 @@ impl SampleSet {
 
     pub fn nu(&self) -> usize {
         self.trajectories[0].nu()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trajectories_check_their_shapes() {
+        let x = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let u = DMatrix::from_row_slice(2, 1, &[7.0, 8.0]);
+        let tr = Trajectory::from_rows(&x, &u).unwrap();
+        assert_eq!((tr.horizon(), tr.nx(), tr.nu()), (2, 3, 1));
+        assert_eq!(tr.states[1], DVector::from_vec(vec![4.0, 5.0, 6.0]));
+        assert!(Trajectory::from_rows(&x, &DMatrix::zeros(3, 1)).is_err());
+        let short =
+            Trajectory::from_rows(&x.rows(0, 1).into_owned(), &u.rows(0, 1).into_owned()).unwrap();
+        assert!(SampleSet::new(vec![tr, short]).is_err());
+        assert!(SampleSet::new(vec![]).is_err());
     }
 }
