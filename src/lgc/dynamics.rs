@@ -43,6 +43,17 @@ pub struct InitialState {
     pub covar: DMatrix<f64>,
 }
 
+/// One step's fit: p(x' | y) = N(F y + f, W).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFit {
+    /// F, nx × (nx + nu)
+    pub fm: DMatrix<f64>,
+    /// f, nx
+    pub fv: DVector<f64>,
+    /// W, nx × nx
+    pub covar: DMatrix<f64>,
+}
+
 /// The points z_i = [x_t; u_t; x_{t+1}] of every sample at step t, as columns (D × N).
 pub fn step_points(samples: &SampleSet, t: usize) -> DMatrix<f64> {
     let (nx, nu) = (samples.nx(), samples.nu());
@@ -83,13 +94,13 @@ pub(crate) fn symmetrised(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// `F = S_ba S_aa⁻¹`, `f = μ̂_b − F μ̂_a`, `W = S_bb − F S_aa Fᵀ`.
 /// With a prior: `Σ = [N Ŝ + Φ + N m/(N+m) (μ̂−μ0)(μ̂−μ0)ᵀ]/(N + n0)` replaces Ŝ.
 ///
-/// Regulariser [Q, not in GPS-SPEC]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
+/// Regulariser \[Q, not in GPS-SPEC\]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
 /// λ to *every* entry of S_aa (λ·11ᵀ), not λI. Kept under a prior, where Φ already
 /// makes S_aa positive definite and the golden test needs GPS's form to agree to
 /// 1e-13; fixed to a true ridge λI without a prior, where λ·11ᵀ would leave S_aa
 /// singular whenever N < nx + nu.
 ///
-/// [Q] kept: the conditioning mean is the empirical μ̂, not the NIW posterior
+/// \[Q\] kept: the conditioning mean is the empirical μ̂, not the NIW posterior
 /// mean. With m ≈ 1 pseudo-observation the difference is a pull of about 1/(N+1)
 /// towards the cluster mean; keeping μ̂ leaves f unbiased on the data and
 /// reproduces GPS's f exactly (the golden test checks it).
@@ -99,7 +110,7 @@ pub fn fit_step(
     prior: Option<&NiwPrior>,
     regularization: f64,
     step: usize,
-) -> Result<(DMatrix<f64>, DVector<f64>, DMatrix<f64>), LgcError> {
+) -> Result<StepFit, LgcError> {
     let (dim, n) = (z.nrows(), z.ncols());
     let nx = dim - ny;
     let nf = n as f64;
@@ -140,9 +151,9 @@ pub fn fit_step(
     let f_t = chol.solve(&s_ab); // Fᵀ, ny × nx
     let fm = f_t.transpose();
     let fv = mean.rows(ny, nx) - &fm * mean.rows(0, ny);
-    let mut w = sigma.view((ny, ny), (nx, nx)) - &fm * &s_aa * &f_t;
-    symmetrise(&mut w);
-    Ok((fm, fv, w))
+    let mut covar = sigma.view((ny, ny), (nx, nx)) - &fm * &s_aa * &f_t;
+    symmetrise(&mut covar);
+    Ok(StepFit { fm, fv, covar })
 }
 
 impl LinearDynamics {
@@ -175,7 +186,8 @@ impl LinearDynamics {
         };
         for t in 0..horizon.saturating_sub(1) {
             let z = step_points(samples, t);
-            let (fm, fv, w) = fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
+            let StepFit { fm, fv, covar: w } =
+                fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
             if fm
                 .iter()
                 .chain(fv.iter())
@@ -209,7 +221,7 @@ impl InitialState {
     /// `x0sigma = diag(max(var, initial_state_var))` (biased variance), then with a prior
     /// `x0sigma += Φ' + N m'/(N+m') (x0mu−μ0')(x0mu−μ0')ᵀ/(N+n0')`.
     ///
-    /// [Q] kept: Φ' is not divided by (N + n0'), so the prior inflates x0sigma by
+    /// \[Q\] kept: Φ' is not divided by (N + n0'), so the prior inflates x0sigma by
     /// about (1 + nx)·var. This reproduces GPS's x0sigma (golden test) and only
     /// makes the initial-state spread, hence the KL and the cost estimate, more cautious.
     pub fn fit(samples: &SampleSet, initial_state_var: f64, prior: Option<&NiwPrior>) -> Self {
@@ -286,6 +298,28 @@ mod tests {
     }
 
     #[test]
+    fn regression_on_noisy_rollouts_recovers_a_b_and_the_noise() {
+        // x' = A x + B u + σ w with uniform w (variance 1/3): W → σ²/3 · I as N grows.
+        let (nx, nu, n, sigma) = (3, 2, 4000, 0.05);
+        let mut rnd = stream(9);
+        let a = DMatrix::from_fn(nx, nx, |_, _| 0.5 * rnd());
+        let b = DMatrix::from_fn(nx, nu, |_, _| rnd());
+        let trajs = (0..n)
+            .map(|_| {
+                let x0 = DVector::from_fn(nx, |_, _| rnd());
+                let us: Vec<_> = (0..2).map(|_| DVector::from_fn(nu, |_, _| rnd())).collect();
+                let x1 = &a * &x0 + &b * &us[0] + DVector::from_fn(nx, |_, _| sigma * rnd());
+                Trajectory::new(vec![x0, x1], us).unwrap()
+            })
+            .collect();
+        let dynamics = LinearDynamics::fit(&SampleSet::new(trajs).unwrap(), None, 1e-6).unwrap();
+        assert!((dynamics.fm[0].columns(0, nx) - &a).abs().max() < 0.01);
+        assert!((dynamics.fm[0].columns(nx, nu) - &b).abs().max() < 0.01);
+        let w_expect = DMatrix::identity(nx, nx) * (sigma * sigma / 3.0);
+        assert!((&dynamics.covar[0] - w_expect).abs().max() < 0.1 * sigma * sigma / 3.0);
+    }
+
+    #[test]
     fn a_strong_prior_pulls_the_fit_to_its_conditional() {
         // With N tiny against the prior's weight, Σ → Φ/n0, so F → Φ_ba Φ_aa⁻¹.
         let (ny, nx) = (2, 1);
@@ -306,7 +340,7 @@ mod tests {
             m: 1.0,
             n0: big,
         };
-        let (fm, _, w) = fit_step(&z, ny, Some(&prior), 0.0, 0).unwrap();
+        let StepFit { fm, covar: w, .. } = fit_step(&z, ny, Some(&prior), 0.0, 0).unwrap();
         let expect =
             phi.view((2, 0), (1, 2)) * phi.view((0, 0), (2, 2)).into_owned().try_inverse().unwrap();
         assert!((fm - expect).abs().max() < 1e-6);

@@ -15,8 +15,8 @@ use super::controller::LinearGaussianController;
 use super::cost::{CostSum, QuadraticCostModel};
 use super::dynamics::{InitialState, LinearDynamics};
 use super::error::LgcError;
-use super::gmm::{GmmPrior, GmmPriorConfig};
 use super::lqr::{self, EtaSearchConfig};
+use super::prior::{GmmPrior, GmmPriorConfig, Transition};
 use super::sample::{SampleSet, Trajectory};
 
 /// Which dynamics prior the regression uses.
@@ -32,7 +32,7 @@ pub enum PriorKind {
 
 /// Settings of the LGC optimiser; defaults are GPS's (`algorithm/config.py`, mjc_example).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct LgcConfig {
     /// per-step KL bound; the total bound is ε = kl_step · step_mult · T
     pub kl_step: f64,
@@ -147,9 +147,15 @@ pub struct Lgc {
 }
 
 impl Lgc {
-    /// Starts from `controller` (e.g. `init_pd`/`init_lqr`) with η = initial_eta and step_mult = 1.
-    pub fn new(config: LgcConfig, controller: LinearGaussianController, cost: CostSum) -> Self {
-        Self {
+    /// Starts from `controller` (e.g. `init_pd`/`init_lqr`) with η = initial_eta and
+    /// step_mult = 1; fails when the cost's sizes do not match the controller's nx, nu.
+    pub fn new(
+        config: LgcConfig,
+        controller: LinearGaussianController,
+        cost: CostSum,
+    ) -> Result<Self, LgcError> {
+        cost.check_dims(controller.nx(), controller.nu())?;
+        Ok(Self {
             prior: GmmPrior::new(config.gmm.clone()),
             eta: config.initial_eta,
             step_mult: 1.0,
@@ -159,7 +165,12 @@ impl Lgc {
             config,
             cost,
             controller,
-        }
+        })
+    }
+
+    /// The cost being minimised.
+    pub fn cost(&self) -> &CostSum {
+        &self.cost
     }
 
     /// The controller that should draw the next samples.
@@ -198,20 +209,32 @@ impl Lgc {
     pub fn add_prior_trajectories<'a>(
         &mut self,
         trajectories: impl IntoIterator<Item = &'a Trajectory>,
-    ) {
-        self.prior.add_trajectories(trajectories);
+    ) -> Result<(), LgcError> {
+        let trajectories: Vec<&Trajectory> = trajectories.into_iter().collect();
+        for tr in &trajectories {
+            self.check_dims(tr.nx(), tr.nu())?;
+        }
+        self.prior.add_trajectories(trajectories)
     }
 
     /// Feeds the GMM prior loose transitions (x, u, x') as one buffer entry.
-    pub fn add_prior_transitions(
-        &mut self,
-        transitions: &[(
-            nalgebra::DVector<f64>,
-            nalgebra::DVector<f64>,
-            nalgebra::DVector<f64>,
-        )],
-    ) {
-        self.prior.add_transitions(transitions);
+    pub fn add_prior_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError> {
+        for (x, u, _) in transitions {
+            self.check_dims(x.len(), u.len())?;
+        }
+        self.prior.add_transitions(transitions)
+    }
+
+    fn check_dims(&self, nx: usize, nu: usize) -> Result<(), LgcError> {
+        let c = &self.controller;
+        if (nx, nu) != (c.nx(), c.nu()) {
+            return Err(LgcError::Shape {
+                what: "prior data against the controller",
+                expected: format!("nx {}, nu {}", c.nx(), c.nu()),
+                got: format!("nx {nx}, nu {nu}"),
+            });
+        }
+        Ok(())
     }
 
     fn check_shapes(&self, samples: &SampleSet) -> Result<(), LgcError> {
@@ -250,7 +273,7 @@ impl Lgc {
         let mut prior = self.prior.clone();
         let mut em_iterations = 0;
         if self.config.prior == PriorKind::Gmm {
-            prior.add_trajectories(samples.trajectories());
+            prior.add_trajectories(samples.trajectories())?;
             em_iterations = prior.update()?;
         }
         timings.gmm = clock.elapsed();
@@ -327,5 +350,189 @@ impl Lgc {
         self.step_mult = step_mult;
         self.iteration += 1;
         Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lgc::cost::{ActionCost, CostTerm, Ramp, StateTargetCost};
+    use crate::lgc::prior::Transition;
+    use crate::lgc::sample::Trajectory;
+    use nalgebra::{DMatrix, DVector};
+
+    const NX: usize = 4;
+    const NU: usize = 2;
+    const T: usize = 12;
+
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
+    fn rollouts(c: &LinearGaussianController, seed: u64) -> SampleSet {
+        let mut r = Rng(seed);
+        let a = DMatrix::from_fn(NX, NX, |i, j| {
+            if i == j {
+                0.95
+            } else {
+                0.05 * ((i + 2 * j) % 3) as f64
+            }
+        });
+        let b = DMatrix::from_fn(NX, NU, |i, j| 0.1 + 0.05 * ((i + j) % 2) as f64);
+        let trajs = (0..5)
+            .map(|_| {
+                let mut x = DVector::from_fn(NX, |_, _| 1.0 + 0.01 * r.uniform());
+                let (mut xs, mut us) = (vec![], vec![]);
+                for t in 0..T {
+                    let u = c.act(t, &x, &DVector::from_fn(NU, |_, _| 1.7 * r.uniform()));
+                    let next = &a * &x + &b * &u + DVector::from_fn(NX, |_, _| 0.01 * r.uniform());
+                    xs.push(std::mem::replace(&mut x, next));
+                    us.push(u);
+                }
+                Trajectory::new(xs, us).unwrap()
+            })
+            .collect();
+        SampleSet::new(trajs).unwrap()
+    }
+
+    fn fresh(prior: PriorKind) -> Lgc {
+        let cost = CostSum::new(vec![
+            CostTerm::StateTarget(StateTargetCost {
+                weights: DVector::from_element(NX, 0.5),
+                target: DVector::zeros(NX),
+                ramp: Ramp::default(),
+            }),
+            CostTerm::Action(ActionCost::uniform(NU, 0.01)),
+        ]);
+        let controller = LinearGaussianController::new(
+            vec![DMatrix::zeros(NU, NX); T],
+            vec![DVector::zeros(NU); T],
+            vec![DMatrix::identity(NU, NU); T],
+        )
+        .unwrap();
+        let config = LgcConfig {
+            prior,
+            gmm: GmmPriorConfig {
+                min_samples_per_cluster: 10,
+                ..GmmPriorConfig::default()
+            },
+            ..LgcConfig::default()
+        };
+        Lgc::new(config, controller, cost).unwrap()
+    }
+
+    fn strip(mut r: IterationReport) -> IterationReport {
+        r.timings = IterationTimings::default();
+        r
+    }
+
+    #[test]
+    fn config_keys_default_to_gps_values() {
+        let c: LgcConfig = serde_json::from_str(r#"{"kl_step": 0.5, "gmm": {"seed": 7}}"#).unwrap();
+        assert_eq!(c.kl_step, 0.5);
+        assert_eq!(c.gmm.seed, 7);
+        assert_eq!(c.gmm.max_clusters, 20);
+        assert_eq!(
+            (c.min_step_mult, c.max_step_mult, c.prior),
+            (0.01, 10.0, PriorKind::Gmm)
+        );
+        let err = serde_json::from_str::<LgcConfig>(r#"{"kl_stepp": 0.5}"#).unwrap_err();
+        assert!(
+            err.to_string().starts_with("unknown field `kl_stepp`"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn state_and_reports_cross_threads() {
+        fn send_sync<T: Send + Sync + 'static>() {}
+        send_sync::<Lgc>();
+        send_sync::<IterationReport>();
+        send_sync::<LgcError>();
+    }
+
+    #[test]
+    fn checkpoint_round_trip_resumes_identically() {
+        let mut a = fresh(PriorKind::Gmm);
+        let first = a.iterate(&rollouts(a.controller(), 1)).unwrap();
+        assert!(first.predicted_improvement.is_none());
+        let json = serde_json::to_string(&a).unwrap();
+        let mut b: Lgc = serde_json::from_str(&json).unwrap();
+        assert_eq!(a, b);
+        let samples = rollouts(a.controller(), 2);
+        let ra = strip(a.iterate(&samples).unwrap());
+        let rb = strip(b.iterate(&samples).unwrap());
+        assert_eq!(ra, rb);
+        assert!(ra.predicted_improvement.is_some() && ra.actual_improvement.is_some());
+        assert_eq!(a.iteration(), 2);
+    }
+
+    #[test]
+    fn iterations_lower_the_cost_with_and_without_prior() {
+        for prior in [PriorKind::Gmm, PriorKind::None] {
+            let mut lgc = fresh(prior);
+            let mut reports = vec![];
+            for seed in 0..4 {
+                reports.push(lgc.iterate(&rollouts(lgc.controller(), 10 + seed)).unwrap());
+            }
+            let first = reports[0].sample_cost;
+            let last = reports[3].sample_cost;
+            assert!(last < 0.5 * first, "{prior:?}: {first} → {last}");
+            assert!(reports.iter().all(|r| r.kl_converged), "{prior:?}");
+        }
+    }
+
+    #[test]
+    fn prior_accepts_short_trajectories_and_loose_transitions() {
+        let mut lgc = fresh(PriorKind::Gmm);
+        let extra = rollouts(lgc.controller(), 7);
+        let short = Trajectory::new(
+            extra.trajectories()[0].states[..5].to_vec(),
+            extra.trajectories()[0].actions[..5].to_vec(),
+        )
+        .unwrap();
+        lgc.add_prior_trajectories([&short]).unwrap();
+        let tr = &extra.trajectories()[1];
+        let loose: Vec<Transition> = (0..3)
+            .map(|t| {
+                (
+                    tr.states[t].clone(),
+                    tr.actions[t].clone(),
+                    tr.states[t + 1].clone(),
+                )
+            })
+            .collect();
+        lgc.add_prior_transitions(&loose).unwrap();
+        assert_eq!(lgc.prior().points(), 4 + 3);
+        let wrong = (
+            DVector::zeros(NX + 1),
+            DVector::zeros(NU),
+            DVector::zeros(NX + 1),
+        );
+        assert!(lgc.add_prior_transitions(&[wrong]).is_err());
+        let report = lgc.iterate(&rollouts(lgc.controller(), 8)).unwrap();
+        assert_eq!(lgc.prior().points(), 7 + 5 * (T - 1));
+        assert!(report.em_iterations > 0);
+    }
+
+    #[test]
+    fn a_failed_iteration_leaves_the_state_unchanged() {
+        let mut lgc = fresh(PriorKind::Gmm);
+        lgc.iterate(&rollouts(lgc.controller(), 1)).unwrap();
+        let before = lgc.clone();
+        let short =
+            SampleSet::new(rollouts(lgc.controller(), 2).trajectories()[..1].to_vec()).unwrap();
+        assert_eq!(
+            lgc.iterate(&short).unwrap_err(),
+            LgcError::TooFewSamples { needed: 2, got: 1 }
+        );
+        assert_eq!(lgc, before);
     }
 }
