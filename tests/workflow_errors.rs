@@ -206,7 +206,7 @@ fn unknown_key_in_an_extended_file_names_that_file() {
         assert_eq!(
             error(j, &format!("extends = \"base.toml\"\n{LGC}")),
             "base.toml: cost.w_gaol: unknown key (did you mean `w_goal`?); allowed keys in [cost]: \
-             w_u, w_reach, w_goal, l1, l2, alpha, ramp, final_weight; rename or remove it"
+             w_u, w_reach, w_goal, l1, l2, alpha, ramp, final_weight, curvature; rename or remove it"
         );
     });
 }
@@ -933,6 +933,7 @@ l2 = 1.0
 alpha = 0.0001
 ramp = "constant"
 final_weight = 1.0
+curvature = "non_negative"
 
 [lqr]
 iterations = 10
@@ -941,7 +942,7 @@ kl_step = 0.2
 min_step_mult = 0.01
 max_step_mult = 10.0
 init = "lqr"
-init_var = 0.1
+init_var = 0.5
 prior = "gmm"
 prior_ratio = 1.0
 max_clusters = 20

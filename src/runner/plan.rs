@@ -10,7 +10,7 @@ use super::RunError;
 use super::rollout::{ACTION_DIM, STATE_DIM, TCP};
 use super::task_cost::CostWeights;
 use crate::lgc::{
-    GmmPriorConfig, LgcConfig, LinearDynamics, LinearGaussianController, PriorKind,
+    Curvature, GmmPriorConfig, LgcConfig, LinearDynamics, LinearGaussianController, PriorKind,
     QuadraticCostModel, Ramp, RampKind, lqr,
 };
 use crate::sim::{self, ACTION_SCALE, GoalAxis, Model, ObjKind, TaskSpec};
@@ -80,6 +80,10 @@ pub fn cost_weights(wf: &Workflow) -> CostWeights {
                 workflow::Ramp::FinalOnly => RampKind::FinalOnly,
             },
             final_multiplier: c.final_weight,
+        },
+        curvature: match c.curvature {
+            workflow::Curvature::Exact => Curvature::Exact,
+            workflow::Curvature::NonNegative => Curvature::NonNegative,
         },
     }
 }

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::sim::{Action, Env, Feedback, Model, SimError, TaskSpec};
 
 /// Dimension of the optimiser's state.
-pub const STATE_DIM: usize = 20;
+pub const STATE_DIM: usize = 23;
 /// Dimension of an action.
 pub const ACTION_DIM: usize = 4;
 
@@ -29,15 +29,21 @@ pub const ACTION_DIM: usize = 4;
 /// | 7..14  | arm joint velocities (rad/s)             |
 /// | 14..17 | TCP position (m)                         |
 /// | 17..20 | object position (m)                      |
+/// | 20..23 | the hand's mocap target (m)              |
 ///
 /// The first 14 entries are the paper's state (what the LLM sees); the
-/// positions make the cost's distances analytic in x.
+/// positions make the cost's distances analytic in x. The mocap target makes
+/// the state Markov: the action integrates into it (it can run ahead of a
+/// hand that is blocked or held by friction), and without it the fitted
+/// dynamics cannot tell a stuck hand from a free one.
 pub type State = [f64; STATE_DIM];
 
 /// Index of the TCP position in [`State`].
 pub const TCP: usize = 14;
 /// Index of the object position in [`State`].
 pub const OBJECT: usize = 17;
+/// Index of the hand's mocap target in [`State`].
+pub const HAND_TARGET: usize = 20;
 
 pub fn state_of(feedback: &Feedback) -> State {
     let mut x = [0.0; STATE_DIM];
@@ -45,6 +51,7 @@ pub fn state_of(feedback: &Feedback) -> State {
     x[7..14].copy_from_slice(&feedback.qvel);
     x[TCP..TCP + 3].copy_from_slice(&feedback.tcp);
     x[OBJECT..OBJECT + 3].copy_from_slice(&feedback.object);
+    x[HAND_TARGET..HAND_TARGET + 3].copy_from_slice(&feedback.hand_target);
     x
 }
 

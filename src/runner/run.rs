@@ -81,7 +81,7 @@ pub fn run_workflow(
             )?;
             (
                 dir,
-                Lgc::new(lgc_config(wf), controller, cost.clone()),
+                Lgc::new(lgc_config(wf), controller, cost.clone()).map_err(RunError::from)?,
                 None,
                 0.0,
             )

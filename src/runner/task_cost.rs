@@ -7,7 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::rollout::{ACTION_DIM, OBJECT, STATE_DIM, TCP};
-use crate::lgc::{ActionCost, CostSum, CostTerm, DistanceCost, Ramp};
+use crate::lgc::{ActionCost, CostSum, CostTerm, Curvature, DistanceCost, Ramp};
 use crate::sim::GoalAxis;
 
 /// The weights of eq. (11).
@@ -20,6 +20,8 @@ pub struct CostWeights {
     pub l2: f64,
     pub alpha: f64,
     pub ramp: Ramp,
+    /// How the log term's negative radial curvature enters the Hessian.
+    pub curvature: Curvature,
 }
 
 /// Builds eq. (11) for a goal fixed for the run.
@@ -52,6 +54,7 @@ pub fn task_cost(weights: &CostWeights, goal: [f64; 3], axis: GoalAxis) -> CostS
             l2: weights.l2,
             alpha: weights.alpha,
             ramp: weights.ramp,
+            curvature: weights.curvature,
         })
     };
     CostSum::new(vec![
@@ -79,6 +82,7 @@ mod tests {
                 kind: RampKind::Constant,
                 final_multiplier: 1.0,
             },
+            curvature: Curvature::Exact,
         };
         let goal = [0.1, 0.7, 0.05];
         let cost = task_cost(&weights, goal, GoalAxis::Y);

@@ -66,6 +66,9 @@ pub struct Feedback {
     pub object: [f64; 3],
     /// Goal position.
     pub goal: [f64; 3],
+    /// The hand's mocap target after the step. It integrates the actions and
+    /// can run ahead of a blocked hand, so it is part of the system's state.
+    pub hand_target: [f64; 3],
 }
 
 impl Feedback {
@@ -288,6 +291,7 @@ impl Env {
             tcp,
             object,
             goal,
+            hand_target: self.hand_target(),
         }
     }
 

@@ -536,6 +536,7 @@ pub(crate) fn enum_values(key: &str) -> Option<&'static [&'static str]> {
         "llm.provider" => &["openai", "scripted", "replay"],
         "llm.constrain" => &["grammar", "json_schema", "none"],
         "cost.ramp" => &["constant", "linear", "quadratic", "final_only"],
+        "cost.curvature" => &["exact", "non_negative"],
         "lqr.init" => &["pd", "lqr"],
         "lqr.prior" => &["none", "gmm"],
         _ => return None,

@@ -445,6 +445,19 @@ pub struct CostConfig {
     pub ramp: Ramp,
     /// Multiplier of the state cost at the last step.
     pub final_weight: f64,
+    /// The log term's Hessian in the optimiser's quadratic model: `exact`,
+    /// or `non_negative` (its concave radial part clamped to zero, a
+    /// Gauss-Newton-like model with exact value and gradient).
+    pub curvature: Curvature,
+}
+
+/// How the distance cost's curvature enters the optimiser's model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Curvature {
+    Exact,
+    #[default]
+    NonNegative,
 }
 
 impl Default for CostConfig {
@@ -458,6 +471,7 @@ impl Default for CostConfig {
             alpha: 1e-4,
             ramp: Ramp::Constant,
             final_weight: 1.0,
+            curvature: Curvature::NonNegative,
         }
     }
 }
@@ -514,7 +528,7 @@ impl Default for LqrConfig {
             min_step_mult: 0.01,
             max_step_mult: 10.0,
             init: InitKind::Lqr,
-            init_var: 0.1,
+            init_var: 0.5,
             prior: PriorKind::Gmm,
             prior_ratio: 1.0,
             max_clusters: 20,

@@ -1,0 +1,282 @@
+//! `crto run` end to end: the real binary, real MuJoCo, the shipped
+//! workflows; determinism, kill -9 and resume, Ctrl-C.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+
+fn crto() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    // The workflows read CRTO_* variables: keep the caller's out of the tests.
+    for (key, _) in std::env::vars() {
+        if key.starts_with("CRTO_") {
+            cmd.env_remove(key);
+        }
+    }
+    cmd
+}
+
+/// Runs a command to completion; on failure shows what it printed.
+fn assert_runs(cmd: &mut Command) {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{:?} failed ({}):\n{}",
+        cmd,
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn workflow(name: &str) -> String {
+    format!("workflows/{name}.toml")
+}
+
+/// The single run directory a run wrote under `out`.
+fn run_dir(out: &Path) -> PathBuf {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
+        .map(|d| d.unwrap().path())
+        .collect();
+    assert_eq!(
+        dirs.len(),
+        1,
+        "one run directory under {}: {dirs:?}",
+        out.display()
+    );
+    dirs.pop().unwrap()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every file of a run directory parses: JSONL line by line, CSV rows of
+/// the header's width, JSON files whole.
+fn assert_run_dir_parses(dir: &Path) {
+    for file in ["events.jsonl", "memory.jsonl"] {
+        for (i, line) in read(&dir.join(file)).lines().enumerate() {
+            serde_json::from_str::<Value>(line)
+                .unwrap_or_else(|e| panic!("{file} line {}: {e}: {line:.80}", i + 1));
+        }
+    }
+    for file in ["iterations.csv", "timings.csv"] {
+        let text = read(&dir.join(file));
+        let mut lines = text.lines();
+        let width = lines.next().expect("a header").split(',').count();
+        for line in lines {
+            assert_eq!(line.split(',').count(), width, "{file}: {line}");
+            for field in line.split(',') {
+                field
+                    .parse::<f64>()
+                    .unwrap_or_else(|e| panic!("{file}: {field}: {e}"));
+            }
+        }
+    }
+    for file in ["summary.json", "controller.json"] {
+        let path = dir.join(file);
+        if path.exists() {
+            serde_json::from_str::<Value>(&read(&path)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        }
+    }
+    for entry in std::fs::read_dir(dir.join("checkpoint")).unwrap() {
+        let path = entry.unwrap().path();
+        serde_json::from_str::<Value>(&read(&path))
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    }
+    toml::from_str::<toml::Value>(&read(&dir.join("workflow.toml"))).expect("workflow.toml parses");
+}
+
+#[test]
+fn every_shipped_workflow_passes_check() {
+    for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/workflows")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name == "base.toml" {
+            continue; // a fragment the task files extend
+        }
+        let out = crto().arg("check").arg(&path).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(String::from_utf8_lossy(&out.stdout).starts_with("ok: "));
+    }
+}
+
+#[test]
+fn lgc_solves_button_press() {
+    let out = tempfile::tempdir().unwrap();
+    assert_runs(
+        crto()
+            .args([
+                "run",
+                &workflow("button-press-lgc"),
+                "--headless",
+                "--set",
+                "lqr.iterations=6",
+            ])
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let dir = run_dir(out.path());
+    let rows = crto::runner::run::read_iterations(&dir);
+    for m in &rows {
+        println!(
+            "iteration {}: success {:.2}, goalDist {:.4}, reachDist {:.4}",
+            m.iteration, m.success_rate, m.mean_final_goal_dist, m.mean_final_reach_dist
+        );
+    }
+    assert_eq!(rows.len(), 6);
+    let best = rows.iter().map(|m| m.success_rate).fold(0.0, f64::max);
+    assert!(best >= 0.8, "best success rate {best}");
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(summary["outcome"], "completed");
+    assert_eq!(summary["iterations_completed"], 6);
+    assert_run_dir_parses(&dir);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let run = |threads: usize| {
+        let out = tempfile::tempdir().unwrap();
+        assert_runs(
+            crto()
+                .args(["run", &workflow("drawer-close-lgc"), "--headless"])
+                .args([
+                    "--set",
+                    "lqr.iterations=2",
+                    "--set",
+                    &format!("run.threads={threads}"),
+                ])
+                .arg("--out")
+                .arg(out.path()),
+        );
+        let dir = run_dir(out.path());
+        (
+            read(&dir.join("iterations.csv")),
+            read(&dir.join("controller.json")),
+            out,
+        )
+    };
+    let (csv1, controller1, _a) = run(1);
+    let (csv2, controller2, _b) = run(2);
+    assert_eq!(csv1.lines().count(), 3);
+    assert_eq!(csv1, csv2, "iterations.csv differs between 1 and 2 threads");
+    assert!(
+        controller1 == controller2,
+        "controller.json differs between 1 and 2 threads"
+    );
+}
+
+/// Starts a run with `--json` and returns once `iteration` has finished.
+fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> std::process::Child {
+    let mut child = crto()
+        .args(args)
+        .args(["--headless", "--json"])
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    for line in BufReader::new(stdout).lines() {
+        let event: Value = serde_json::from_str(&line.unwrap()).unwrap();
+        if event["event"]["type"] == "iteration_finished"
+            && event["event"]["iteration"] == iteration
+        {
+            return child;
+        }
+    }
+    panic!("the run ended before iteration {iteration}");
+}
+
+#[test]
+fn a_killed_run_parses_and_resumes_to_the_same_controller() {
+    let args = [
+        "run",
+        "workflows/window-close-lgc.toml",
+        "--set",
+        "lqr.iterations=3",
+    ];
+    // Uninterrupted.
+    let whole = tempfile::tempdir().unwrap();
+    assert_runs(
+        crto()
+            .args(args)
+            .arg("--headless")
+            .arg("--out")
+            .arg(whole.path()),
+    );
+    let expected = read(&run_dir(whole.path()).join("controller.json"));
+
+    // Killed (SIGKILL, no chance to clean up) after iteration 1, then resumed.
+    let cut = tempfile::tempdir().unwrap();
+    let mut child = run_until_iteration(&args, cut.path(), 1);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let dir = run_dir(cut.path());
+    assert_run_dir_parses(&dir);
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(
+        summary["outcome"], "running",
+        "a killed run cannot say more"
+    );
+
+    assert_runs(crto().args(["run", "--headless", "--resume"]).arg(&dir));
+    assert_run_dir_parses(&dir);
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(summary["outcome"], "completed");
+    assert_eq!(summary["iterations_completed"], 3);
+    let rows = read(&dir.join("iterations.csv"));
+    assert_eq!(
+        rows.lines().count(),
+        4,
+        "one header and one row per iteration:\n{rows}"
+    );
+    assert!(
+        read(&dir.join("controller.json")) == expected,
+        "the resumed run ends with another controller"
+    );
+    assert_eq!(rows, read(&run_dir(whole.path()).join("iterations.csv")));
+}
+
+#[test]
+fn ctrl_c_stops_after_the_rollouts_in_flight() {
+    let out = tempfile::tempdir().unwrap();
+    let mut child = run_until_iteration(
+        &[
+            "run",
+            "workflows/button-press-lgc.toml",
+            "--set",
+            "lqr.iterations=8",
+        ],
+        out.path(),
+        1,
+    );
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let dir = run_dir(out.path());
+    assert_run_dir_parses(&dir);
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(summary["outcome"], "interrupted");
+    let done = summary["iterations_completed"].as_u64().unwrap();
+    assert!((1..8).contains(&done), "{done} iterations completed");
+    let last: Value =
+        serde_json::from_str(read(&dir.join("events.jsonl")).lines().last().unwrap()).unwrap();
+    assert_eq!(last["event"]["type"], "run_finished");
+}
