@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The main job: builds crto and runs the scripted experts of the three tasks
-# (10 seeded episodes each), printing one JSON line per episode.
+# The main job: builds crto, checks the shipped LGC workflow of button-press
+# and runs it headless (10 iterations of 5 rollouts in MuJoCo), writing its
+# run directory under runs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 cargo build --release --quiet
 ./target/release/crto --version
-./target/release/crto expert --task all --episodes 10 --seed 0
+./target/release/crto check workflows/button-press-lgc.toml
+./target/release/crto run workflows/button-press-lgc.toml --headless "$@"

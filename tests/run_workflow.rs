@@ -194,7 +194,8 @@ fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> std::proces
             return child;
         }
     }
-    panic!("the run ended before iteration {iteration}");
+    let status = child.wait().unwrap();
+    panic!("the run ended ({status}) before iteration {iteration}");
 }
 
 #[test]
