@@ -8,12 +8,11 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use serde::Serialize;
 
 use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::error::Error;
 use crate::report::Headless;
 use crate::runner::plan::MujocoInspector;
-use crate::runner::{RunOptions, RunOutcome, run_workflow};
+use crate::runner::{Control, RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
 use crate::workflow::{self, Overrides};
 
@@ -134,25 +133,26 @@ fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
     })
 }
 
-/// The stop flag Ctrl-C raises: the run ends after the rollouts in flight;
-/// a second Ctrl-C exits at once.
-fn stop_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let handler_flag = flag.clone();
-        // Without a handler (e.g. one already set by an embedding program)
-        // Ctrl-C keeps its default meaning.
-        let _ = ctrlc::set_handler(move || {
-            if handler_flag.swap(true, Ordering::SeqCst) {
-                eprintln!("crto: aborted");
-                std::process::exit(130);
-            }
-            eprintln!("crto: stopping after the rollouts in flight (Ctrl-C again to abort)");
-        });
-        flag
-    })
-    .clone()
+/// The control Ctrl-C stops: the run ends after the rollouts in flight; a
+/// second Ctrl-C exits at once.
+pub fn ctrl_c_control() -> Arc<Control> {
+    static CONTROL: std::sync::OnceLock<Arc<Control>> = std::sync::OnceLock::new();
+    CONTROL
+        .get_or_init(|| {
+            let control = Arc::new(Control::new());
+            let handler = control.clone();
+            // Without a handler (e.g. one already set by an embedding
+            // program) Ctrl-C keeps its default meaning.
+            let _ = ctrlc::set_handler(move || {
+                if handler.request_stop() {
+                    eprintln!("crto: aborted");
+                    std::process::exit(130);
+                }
+                eprintln!("crto: stopping after the rollouts in flight (Ctrl-C again to abort)");
+            });
+            control
+        })
+        .clone()
 }
 
 fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
@@ -181,11 +181,11 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         resume: args.resume.clone(),
         target_success: args.require_success.unwrap_or(0.9),
     };
-    let stop = stop_flag();
+    let control = ctrl_c_control();
     let progress_bar = std::io::stderr().is_terminal();
     let json: Option<&mut dyn Write> = if args.json { Some(out) } else { None };
     let mut reporter = Headless::new(std::io::stderr(), json, progress_bar);
-    let summary = run_workflow(&wf, &options, &mut reporter, &stop)?;
+    let summary = run_workflow(&wf, &options, &mut reporter, &control)?;
     match summary.outcome {
         RunOutcome::Interrupted => Err(Error::Interrupted),
         _ => match (args.require_success, summary.final_success_rate) {

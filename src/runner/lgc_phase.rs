@@ -7,7 +7,7 @@
 //! next controller. After the last iteration the final controller is
 //! evaluated on N more rollouts.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use super::control::Control;
 use std::time::Instant;
 
 use nalgebra::DVector;
@@ -184,12 +184,12 @@ pub fn run_loop(
     lgc: &mut Lgc,
     mut initial_batch: Option<Vec<Rollout>>,
     emitter: &mut Emitter,
-    stop: &AtomicBool,
+    control: &Control,
     on_iteration: &mut dyn FnMut(&IterationMetrics),
 ) -> Result<LoopEnd, RunError> {
     let cost = &config.cost;
     for iteration in lgc.iteration() + 1..=config.iterations {
-        if stop.load(Ordering::SeqCst) {
+        if control.checkpoint() {
             return Ok(LoopEnd::Interrupted);
         }
         let clock = Instant::now();
@@ -199,7 +199,7 @@ pub fn run_loop(
                 let seeds: Vec<u64> = (0..config.samples)
                     .map(|n| noise_seed(config.seed, iteration, n))
                     .collect();
-                let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, stop)?;
+                let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, control)?;
                 match batch.into_iter().collect::<Option<Vec<_>>>() {
                     Some(rollouts) => rollouts,
                     None => return Ok(LoopEnd::Interrupted),
@@ -243,7 +243,7 @@ pub fn run_loop(
     let seeds: Vec<u64> = (0..config.samples)
         .map(|n| noise_seed(config.seed, config.iterations + 1, n))
         .collect();
-    let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, stop)?;
+    let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, control)?;
     let Some(rollouts) = batch.into_iter().collect::<Option<Vec<_>>>() else {
         return Ok(LoopEnd::Interrupted);
     };

@@ -3,6 +3,7 @@
 //! events.
 
 pub mod artifacts;
+pub mod control;
 pub mod emitter;
 pub mod events;
 pub mod lgc_phase;
@@ -12,6 +13,7 @@ pub mod run;
 pub mod task_cost;
 
 pub use artifacts::{ArtifactError, RunDir};
+pub use control::Control;
 pub use emitter::Emitter;
 pub use events::{
     CollectSink, EventSink, IterationMetrics, NoSink, Phase, RunEvent, RunEventKind, RunOutcome,

@@ -5,8 +5,8 @@
 //! condition) and draws its exploration noise from its own seed, so results
 //! do not depend on the number of threads or on scheduling.
 
+use super::control::Control;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -151,12 +151,13 @@ impl Sampler {
     }
 
     /// One rollout per noise seed, in order. A rollout not yet started when
-    /// `stop` is raised is skipped (`None`); those in flight finish.
+    /// a stop is requested is skipped (`None`); those in flight finish. A
+    /// pause holds the next rollouts until it is lifted.
     pub fn sample(
         &self,
         policy: &dyn Policy,
         noise_seeds: &[u64],
-        stop: &AtomicBool,
+        control: &Control,
     ) -> Result<Vec<Option<Rollout>>, SimError> {
         self.pool.install(|| {
             noise_seeds
@@ -164,7 +165,7 @@ impl Sampler {
                 .map_init(
                     || self.env(),
                     |env, &seed| {
-                        if stop.load(Ordering::SeqCst) {
+                        if control.checkpoint() {
                             return Ok(None);
                         }
                         rollout(env, self.env_seed, policy, seed).map(Some)

@@ -2,9 +2,9 @@
 //! task, the cost and the optimiser, run the method's phases, write the
 //! summary. Methods: `lgc` (the LQR loop from the initial controller).
 
+use super::control::Control;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 use super::RunError;
 use super::artifacts::{self, RunDir, SUMMARY_FILE};
@@ -40,7 +40,7 @@ pub fn run_workflow(
     wf: &Workflow,
     options: &RunOptions,
     sink: &mut dyn EventSink,
-    stop: &AtomicBool,
+    control: &Control,
 ) -> Result<RunSummary, RunFailure> {
     let method = match wf.method {
         Method::Lgc => "lgc",
@@ -136,7 +136,7 @@ pub fn run_workflow(
             &mut lgc,
             None,
             &mut emitter,
-            stop,
+            control,
             &mut |m| tracker.see(m),
         )
     })();
