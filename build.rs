@@ -36,7 +36,7 @@ fn main() {
         .allowlist_function("mj_(loadXML|makeData|deleteData|deleteModel|resetData|step|forward|name2id|id2name|version|versionString)")
         .allowlist_var("mju_user_(error|warning)")
         .allowlist_type("mjModel|mjData|mjtObj|mjtWarning|mjtNum")
-        .allowlist_var("mjNEQDATA|mjNWARNING")
+        .allowlist_var("mjNEQDATA|mjNWARNING|mjVERSION_HEADER")
         .rustified_enum("mjtObj_|mjtWarning_")
         .derive_default(false)
         .layout_tests(true)

@@ -43,6 +43,13 @@ impl ObjKind {
     }
 }
 
+/// The headers' and the loaded library's versions (e.g. 222 and 222): the
+/// bindings' struct layouts hold only when they agree.
+pub fn mujoco_versions() -> (i32, i32) {
+    // SAFETY: mj_version has no preconditions.
+    (ffi::mjVERSION_HEADER as i32, unsafe { ffi::mj_version() })
+}
+
 /// MuJoCo's version string, e.g. "2.2.2".
 pub fn mujoco_version() -> String {
     // SAFETY: mj_versionString returns a pointer to a static NUL-terminated string.
@@ -444,5 +451,10 @@ mod tests {
     #[test]
     fn version_is_debians_2_2_2() {
         assert_eq!(mujoco_version(), "2.2.2");
+    }
+
+    #[test]
+    fn the_library_matches_the_headers_the_bindings_came_from() {
+        assert_eq!(mujoco_versions(), (222, 222));
     }
 }
