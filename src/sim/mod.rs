@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 pub use env::{ACTION_SCALE, ARM_JOINTS, Action, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS};
 pub use expert::expert_action;
-pub use model::{Data, Model, ObjKind, Warning, mujoco_version};
+pub use model::{Data, Model, ObjKind, Warning, mujoco_version, mujoco_versions};
 pub use task::{GoalAxis, HAND_HIGH, HAND_LOW, TaskKind, TaskSpec};
 
 /// What can go wrong in the simulator layer.
