@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::RunError;
 use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase, RunEventKind};
+use super::llm_phase::ReplayThen;
 use super::rollout::{ACTION_DIM, Policy, Rollout, Sampler, State, noise_seed, state_of};
 use crate::lgc::{Cost, CostSum, Lgc, LinearGaussianController, SampleSet, Trajectory};
 use crate::sim::Action;
@@ -157,6 +158,9 @@ pub struct LoopConfig {
     pub seed: u64,
     /// The task cost the optimiser minimises (to report each rollout's).
     pub cost: CostSum,
+    /// CRTO: the LLM phase's actions, replayed at the start of this many of
+    /// the first iteration's rollouts.
+    pub llm_prefix: Option<(Vec<Action>, usize)>,
 }
 
 /// Each sample's cost summed over the horizon.
@@ -175,14 +179,11 @@ pub enum LoopEnd {
     Interrupted,
 }
 
-/// Runs iterations `lgc.iteration() + 1 ..= iterations`. `initial_batch`
-/// replaces the first iteration's sampled rollouts when given (CRTO's
-/// LLM-replay samples).
+/// Runs iterations `lgc.iteration() + 1 ..= iterations`.
 pub fn run_loop(
     config: &LoopConfig,
     sampler: &Sampler,
     lgc: &mut Lgc,
-    mut initial_batch: Option<Vec<Rollout>>,
     emitter: &mut Emitter,
     control: &Control,
     on_iteration: &mut dyn FnMut(&IterationMetrics),
@@ -193,18 +194,27 @@ pub fn run_loop(
             return Ok(LoopEnd::Interrupted);
         }
         let clock = Instant::now();
-        let rollouts = match initial_batch.take() {
-            Some(batch) => batch,
-            None => {
-                let seeds: Vec<u64> = (0..config.samples)
-                    .map(|n| noise_seed(config.seed, iteration, n))
-                    .collect();
-                let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, control)?;
-                match batch.into_iter().collect::<Option<Vec<_>>>() {
-                    Some(rollouts) => rollouts,
-                    None => return Ok(LoopEnd::Interrupted),
-                }
-            }
+        let seeds: Vec<u64> = (0..config.samples)
+            .map(|n| noise_seed(config.seed, iteration, n))
+            .collect();
+        let controller = LgcPolicy(lgc.controller());
+        let replay = config.llm_prefix.as_ref().map(|(actions, _)| ReplayThen {
+            actions,
+            controller: lgc.controller(),
+        });
+        let replays = match (&config.llm_prefix, iteration) {
+            (Some((_, replays)), 1) => *replays,
+            _ => 0,
+        };
+        let policies: Vec<&dyn Policy> = (0..config.samples)
+            .map(|n| match &replay {
+                Some(replay) if n < replays => replay as &dyn Policy,
+                _ => &controller as &dyn Policy,
+            })
+            .collect();
+        let batch = sampler.sample_each(&policies, &seeds, control)?;
+        let Some(rollouts) = batch.into_iter().collect::<Option<Vec<_>>>() else {
+            return Ok(LoopEnd::Interrupted);
         };
         let simulate_s = clock.elapsed().as_secs_f64();
         let samples = sample_set(&rollouts)?;

@@ -7,6 +7,7 @@ pub mod control;
 pub mod emitter;
 pub mod events;
 pub mod lgc_phase;
+pub mod llm_phase;
 pub mod plan;
 pub mod rollout;
 pub mod run;

@@ -159,12 +159,25 @@ impl Sampler {
         noise_seeds: &[u64],
         control: &Control,
     ) -> Result<Vec<Option<Rollout>>, SimError> {
+        let policies = vec![policy; noise_seeds.len()];
+        self.sample_each(&policies, noise_seeds, control)
+    }
+
+    /// Like [`Sampler::sample`], with one policy per rollout.
+    pub fn sample_each(
+        &self,
+        policies: &[&dyn Policy],
+        noise_seeds: &[u64],
+        control: &Control,
+    ) -> Result<Vec<Option<Rollout>>, SimError> {
+        assert_eq!(policies.len(), noise_seeds.len(), "one policy per rollout");
         self.pool.install(|| {
             noise_seeds
                 .par_iter()
+                .zip(policies.par_iter())
                 .map_init(
                     || self.env(),
-                    |env, &seed| {
+                    |env, (&seed, &policy)| {
                         if control.checkpoint() {
                             return Ok(None);
                         }

@@ -10,13 +10,14 @@ use super::RunError;
 use super::artifacts::{self, RunDir, SUMMARY_FILE};
 use super::emitter::Emitter;
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
-use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, run_loop};
+use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, batch_stats, run_loop};
+use super::llm_phase::{ExpertAgent, StepAgent, run_llm_phase, transitions};
 use super::plan::{cost_weights, initial_controller, lgc_config, task_spec};
 use super::rollout::{Sampler, state_of};
 use super::task_cost::task_cost;
 use crate::lgc::Lgc;
-use crate::sim::Model;
-use crate::workflow::{Method, Workflow};
+use crate::sim::{Model, TaskSpec};
+use crate::workflow::{Method, Provider, Workflow};
 
 /// How to run, beside the workflow itself.
 #[derive(Debug, Clone, Default)]
@@ -29,9 +30,9 @@ pub struct RunOptions {
     pub target_success: f64,
 }
 
-/// The workflow method is not available in this build.
+/// A part of the workflow this build cannot run yet.
 #[derive(Debug, thiserror::Error)]
-#[error("method \"{0}\" is not available yet: this version runs method = \"lgc\"")]
+#[error("{0}")]
 pub struct UnsupportedMethod(pub &'static str);
 
 /// Runs a validated workflow. Errors before the run directory exists are
@@ -42,12 +43,16 @@ pub fn run_workflow(
     sink: &mut dyn EventSink,
     control: &Control,
 ) -> Result<RunSummary, RunFailure> {
-    let method = match wf.method {
-        Method::Lgc => "lgc",
-        Method::Crto => return Err(RunFailure::Unsupported(UnsupportedMethod("crto"))),
-        Method::Lcct => return Err(RunFailure::Unsupported(UnsupportedMethod("lcct"))),
-    };
+    let method = wf.method.as_str();
     let spec = task_spec(wf);
+    let mut agent = match wf.method {
+        Method::Lgc => None,
+        Method::Crto | Method::Lcct => Some(agent_for(wf, &spec)?),
+    };
+    let iterations = match wf.method {
+        Method::Lcct => 0,
+        Method::Lgc | Method::Crto => wf.lqr.iterations,
+    };
     let model = Arc::new(Model::from_xml(&wf.task.scene).map_err(RunError::from)?);
     let sampler =
         Sampler::new(model, spec.clone(), wf.seed, wf.run.threads).map_err(RunError::from)?;
@@ -95,7 +100,7 @@ pub fn run_workflow(
         seed: wf.seed,
         outcome: RunOutcome::Running,
         iterations_completed: resumed_after.unwrap_or(0),
-        iterations_planned: wf.lqr.iterations,
+        iterations_planned: iterations,
         final_success_rate: None,
         best_success_rate: None,
         final_goal_dist: None,
@@ -118,23 +123,51 @@ pub fn run_workflow(
             task: spec.name.clone(),
             seed: wf.seed,
             horizon: spec.horizon,
-            iterations: wf.lqr.iterations,
+            iterations,
             samples: wf.lqr.samples,
             run_dir: run_dir.clone(),
             resumed_after,
         })?;
-        let config = LoopConfig {
-            iterations: wf.lqr.iterations,
+        let mut lgc = lgc;
+        let mut config = LoopConfig {
+            iterations,
             samples: wf.lqr.samples,
             seed: wf.seed,
             cost,
+            llm_prefix: None,
         };
-        let mut lgc = lgc;
+        // The LLM phase runs once, before the first iteration (a resumed
+        // run has its transitions in the optimiser's prior already).
+        if let (Some(agent), None) = (agent.as_mut(), resumed_after) {
+            let steps = match wf.method {
+                Method::Lcct => spec.horizon,
+                _ => wf.llm.steps,
+            };
+            let mut env = sampler.env();
+            let Some(rollout) = run_llm_phase(
+                &mut env,
+                wf.seed,
+                steps,
+                agent.as_mut(),
+                &mut emitter,
+                control,
+            )?
+            else {
+                return Ok(LoopEnd::Interrupted);
+            };
+            if wf.method == Method::Lcct {
+                return Ok(LoopEnd::Completed {
+                    evaluation: batch_stats(std::slice::from_ref(&rollout)),
+                });
+            }
+            lgc.add_prior_transitions(&transitions(&rollout))?;
+            let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
+            config.llm_prefix = Some((rollout.actions, replays));
+        }
         run_loop(
             &config,
             &sampler,
             &mut lgc,
-            None,
             &mut emitter,
             control,
             &mut |m| tracker.see(m),
@@ -166,6 +199,23 @@ pub fn run_workflow(
             error: e,
             summary: Box::new(summary),
         }),
+    }
+}
+
+/// The agent of the LLM phase for the workflow's provider.
+fn agent_for(wf: &Workflow, spec: &TaskSpec) -> Result<Box<dyn StepAgent>, RunFailure> {
+    match (wf.llm.provider, spec.kind) {
+        (Provider::Scripted, Some(kind)) => Ok(Box::new(ExpertAgent(kind))),
+        (Provider::Scripted, None) => Err(UnsupportedMethod(
+            "the scripted provider needs a shipped task (its expert); a custom task needs an LLM",
+        )
+        .into()),
+        (Provider::Openai, _) => {
+            Err(UnsupportedMethod("llm.provider = \"openai\" is not available yet").into())
+        }
+        (Provider::Replay, _) => {
+            Err(UnsupportedMethod("llm.provider = \"replay\" is not available yet").into())
+        }
     }
 }
 

@@ -1,0 +1,141 @@
+//! The LLM phase (LCCT): an agent picks one action per step from the
+//! latest feedback, for `steps` steps of one episode, and every transition
+//! goes to memory (D_mem). CRTO then replays the agent's actions at the
+//! start of a share of the first iteration's rollouts, and feeds D_mem to
+//! the dynamics prior.
+
+use super::RunError;
+use super::emitter::Emitter;
+use super::events::{Phase, RunEventKind};
+use super::lgc_phase::{LgcPolicy, Transition};
+use super::rollout::{ACTION_DIM, Policy, Rollout, State, state_of};
+use crate::lgc::LinearGaussianController;
+use crate::sim::{Action, Env, Feedback};
+
+/// Whatever chooses the LLM phase's actions: an LLM behind a provider, or a
+/// scripted expert through the same protocol.
+pub trait StepAgent {
+    /// The action to take after `feedback` (the reset feedback at t = 0).
+    fn act(
+        &mut self,
+        t: usize,
+        feedback: &Feedback,
+        emitter: &mut Emitter,
+    ) -> Result<Action, RunError>;
+}
+
+/// Runs the agent for `steps` steps from a reset with `seed`, recording each
+/// transition in memory and as events. Returns the partial rollout.
+pub fn run_llm_phase(
+    env: &mut Env,
+    seed: u64,
+    steps: usize,
+    agent: &mut dyn StepAgent,
+    emitter: &mut Emitter,
+    control: &super::Control,
+) -> Result<Option<Rollout>, RunError> {
+    let mut feedback = vec![env.reset(seed)];
+    let mut actions = Vec::with_capacity(steps);
+    for t in 0..steps.min(env.spec().horizon) {
+        if control.checkpoint() {
+            return Ok(None);
+        }
+        let action = agent
+            .act(t, &feedback[t], emitter)?
+            .map(|a| a.clamp(-1.0, 1.0));
+        let next = env.step(action)?;
+        let (x, x_next) = (state_of(&feedback[t]), state_of(&next));
+        emitter.memory(&Transition {
+            phase: Phase::Llm,
+            iteration: None,
+            rollout: 0,
+            t,
+            x: &x,
+            u: &action,
+            x_next: &x_next,
+            reward: next.reward,
+            reach_dist: next.reach_dist,
+            goal_dist: next.goal_dist,
+            success: next.success,
+        })?;
+        emitter.emit(RunEventKind::StepTaken {
+            phase: Phase::Llm,
+            iteration: None,
+            rollout: 0,
+            step: t + 1,
+            action,
+            reward: next.reward,
+            reach_dist: next.reach_dist,
+            goal_dist: next.goal_dist,
+            success: next.success,
+        })?;
+        feedback.push(next);
+        actions.push(action);
+    }
+    let rollout = Rollout { feedback, actions };
+    let last = rollout.last();
+    emitter.emit(RunEventKind::RolloutFinished {
+        phase: Phase::Llm,
+        iteration: None,
+        rollout: 0,
+        success: rollout.first_success_step().is_some(),
+        first_success_step: rollout.first_success_step(),
+        final_reach_dist: last.reach_dist,
+        final_goal_dist: last.goal_dist,
+        cost: f64::NAN,
+    })?;
+    Ok(Some(rollout))
+}
+
+/// CRTO's initial samples: the LLM's actions for its `actions.len()` steps,
+/// then the controller (with its exploration noise) for the rest.
+pub struct ReplayThen<'a> {
+    pub actions: &'a [Action],
+    pub controller: &'a LinearGaussianController,
+}
+
+impl Policy for ReplayThen<'_> {
+    fn act(&self, t: usize, x: &State, noise: &[f64; ACTION_DIM]) -> Action {
+        match self.actions.get(t) {
+            Some(action) => *action,
+            None => LgcPolicy(self.controller).act(t, x, noise),
+        }
+    }
+}
+
+/// The scripted expert as an agent (the `scripted` provider without the
+/// text protocol).
+pub struct ExpertAgent(pub crate::sim::TaskKind);
+
+impl StepAgent for ExpertAgent {
+    fn act(
+        &mut self,
+        _t: usize,
+        feedback: &Feedback,
+        _emitter: &mut Emitter,
+    ) -> Result<Action, RunError> {
+        Ok(crate::sim::expert_action(self.0, feedback))
+    }
+}
+
+/// The LLM phase's transitions as (x, u, x') for the dynamics prior.
+pub fn transitions(
+    rollout: &Rollout,
+) -> Vec<(
+    nalgebra::DVector<f64>,
+    nalgebra::DVector<f64>,
+    nalgebra::DVector<f64>,
+)> {
+    rollout
+        .actions
+        .iter()
+        .enumerate()
+        .map(|(t, u)| {
+            (
+                nalgebra::DVector::from_column_slice(&state_of(&rollout.feedback[t])),
+                nalgebra::DVector::from_column_slice(u),
+                nalgebra::DVector::from_column_slice(&state_of(&rollout.feedback[t + 1])),
+            )
+        })
+        .collect()
+}
