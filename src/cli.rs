@@ -11,9 +11,11 @@ use std::io::IsTerminal;
 
 use crate::error::Error;
 use crate::report::Headless;
+use crate::report::headless::summary_line;
 use crate::runner::plan::MujocoInspector;
-use crate::runner::{Control, RunOptions, RunOutcome, run_workflow};
+use crate::runner::{Control, RunFailure, RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
+use crate::ui;
 use crate::workflow::{self, Overrides};
 
 #[derive(Debug, Parser)]
@@ -29,12 +31,21 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run a workflow: the LQR loop in MuJoCo, with progress on stderr.
+    /// Run a workflow: the LQR loop in MuJoCo, in the terminal UI on a
+    /// terminal, else with progress lines on stderr.
     Run(RunArgs),
     /// Validate a workflow (schema, files, scene sites) without running it.
     Check(CheckArgs),
     /// Run the scripted expert of a task and print one JSON line per episode.
     Expert(ExpertArgs),
+    /// Open the terminal UI on a run directory (finished or still running).
+    View(ViewArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ViewArgs {
+    /// The run directory (runs/<name>/<timestamp>-s<seed>).
+    pub run_dir: PathBuf,
 }
 
 #[derive(Debug, clap::Args)]
@@ -107,6 +118,7 @@ pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Resul
         Command::Run(args) => run_command(&args, out),
         Command::Check(args) => check_command(&args, out),
         Command::Expert(args) => expert(&args, out),
+        Command::View(args) => view_command(&args),
     }
 }
 
@@ -182,10 +194,39 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         target_success: args.require_success.unwrap_or(0.9),
     };
     let control = ctrl_c_control();
-    let progress_bar = std::io::stderr().is_terminal();
-    let json: Option<&mut dyn Write> = if args.json { Some(out) } else { None };
-    let mut reporter = Headless::new(std::io::stderr(), json, progress_bar);
-    let summary = run_workflow(&wf, &options, &mut reporter, &control)?;
+    let use_ui = !args.headless
+        && !args.json
+        && std::io::stdout().is_terminal()
+        && std::io::stdin().is_terminal();
+    let summary = if use_ui {
+        let end = ui::run_live(&wf, &options, control).map_err(|source| Error::Io {
+            action: "draw the terminal UI on",
+            path: PathBuf::from("<terminal>"),
+            source,
+        })?;
+        match end {
+            ui::LiveEnd::Aborted => {
+                eprintln!("crto: aborted");
+                return Err(Error::Interrupted);
+            }
+            ui::LiveEnd::Run(result) => {
+                // The headless reporter's last line, once the screen is back.
+                match &result {
+                    Ok(summary) => eprintln!("{}", summary_line(summary)),
+                    Err(RunFailure::Failed { summary, .. }) => {
+                        eprintln!("{}", summary_line(summary))
+                    }
+                    Err(_) => {}
+                }
+                result?
+            }
+        }
+    } else {
+        let progress_bar = std::io::stderr().is_terminal();
+        let json: Option<&mut dyn Write> = if args.json { Some(out) } else { None };
+        let mut reporter = Headless::new(std::io::stderr(), json, progress_bar);
+        run_workflow(&wf, &options, &mut reporter, &control)?
+    };
     match summary.outcome {
         RunOutcome::Interrupted => Err(Error::Interrupted),
         _ => match (args.require_success, summary.final_success_rate) {
@@ -198,6 +239,19 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
             _ => Ok(()),
         },
     }
+}
+
+fn view_command(args: &ViewArgs) -> Result<(), Error> {
+    if !std::io::stdout().is_terminal() {
+        return Err(Error::Usage(
+            "crto view needs a terminal (events.jsonl in the run directory holds the events as JSON lines)".into(),
+        ));
+    }
+    ui::view(&args.run_dir).map_err(|source| Error::Io {
+        action: "view",
+        path: args.run_dir.clone(),
+        source,
+    })
 }
 
 fn parse_tasks(task: &str) -> Result<Vec<TaskKind>, Error> {

@@ -10,4 +10,5 @@ pub mod lgc;
 pub mod report;
 pub mod runner;
 pub mod sim;
+pub mod ui;
 pub mod workflow;

@@ -150,7 +150,7 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 let line = summary_line(summary);
                 self.say(&line);
             }
-            RunEventKind::StepTaken { .. } => {}
+            RunEventKind::StepTaken { .. } | RunEventKind::LlmReplied { .. } => {}
         }
     }
 }

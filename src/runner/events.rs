@@ -205,7 +205,38 @@ pub enum RunEventKind {
         cost: f64,
     },
     IterationFinished(IterationMetrics),
+    /// One exchange with the LLM in the LLM phase: what was sent, what came
+    /// back and how the reply was read.
+    LlmReplied {
+        /// 1-based LLM step.
+        step: usize,
+        /// 1-based attempt at this step (retries after a bad reply).
+        attempt: usize,
+        /// The feedback sent (the new part of the prompt).
+        sent: String,
+        /// The raw reply.
+        reply: String,
+        parse: ParseResult,
+        latency_s: f64,
+        prompt_tokens: u64,
+        cached_tokens: u64,
+        completion_tokens: u64,
+    },
     RunFinished(RunSummary),
+}
+
+/// How an LLM reply was turned into an action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParseResult {
+    /// Parsed as it was.
+    Ok,
+    /// Parsed after a repair (stray text, missing bracket, ...).
+    Repaired,
+    /// Unreadable: the fallback action was used.
+    Fallback,
+    /// Parsed, with `count` components clipped to the action bounds.
+    Clipped { count: usize },
 }
 
 /// Where events go besides the run directory.

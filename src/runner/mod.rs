@@ -16,8 +16,8 @@ pub use artifacts::{ArtifactError, RunDir};
 pub use control::Control;
 pub use emitter::Emitter;
 pub use events::{
-    CollectSink, EventSink, IterationMetrics, NoSink, Phase, RunEvent, RunEventKind, RunOutcome,
-    RunSummary,
+    CollectSink, EventSink, IterationMetrics, NoSink, ParseResult, Phase, RunEvent, RunEventKind,
+    RunOutcome, RunSummary,
 };
 pub use rollout::{Policy, Rollout, Sampler, State, noise_seed, state_of};
 pub use run::{RunFailure, RunOptions, run_workflow};

@@ -1,0 +1,126 @@
+//! The two ways the UI is opened from the command line: `crto run` on a
+//! terminal (the run on a background thread, its events through a channel)
+//! and `crto view RUN_DIR` (the run directory's `events.jsonl`).
+
+use std::io;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::mpsc;
+
+use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop};
+use super::state::{Mode, RunInfo, UiState};
+use super::tail::Tail;
+use super::terminal::TerminalGuard;
+use super::theme::Theme;
+use crate::runner::artifacts::{EVENTS_FILE, WORKFLOW_FILE};
+use crate::runner::{Control, RunFailure, RunOptions, RunSummary, run_workflow};
+use crate::workflow::Workflow;
+
+/// How a live UI session ended (made once per run, so not boxed).
+#[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum LiveEnd {
+    /// The run ended (completed, interrupted or failed) and the UI closed.
+    Run(Result<RunSummary, RunFailure>),
+    /// A second Ctrl-C: the UI left without waiting for the run.
+    Aborted,
+}
+
+/// What the header shows of the workflow beyond the events.
+pub fn run_info(wf: &Workflow) -> RunInfo {
+    RunInfo {
+        model: wf.uses_llm().then(|| wf.llm.model.clone()),
+    }
+}
+
+/// Runs the workflow on a background thread and shows it until the user
+/// leaves (`q` after the end, or `q` mid-run once the stop has landed).
+pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> io::Result<LiveEnd> {
+    let (tx, rx) = mpsc::channel();
+    let runner = {
+        let (wf, options, control) = (wf.clone(), options.clone(), control.clone());
+        std::thread::Builder::new()
+            .name("crto-runner".into())
+            .spawn(move || run_workflow(&wf, &options, &mut ChannelSink(tx), &control))?
+    };
+    let mut state = UiState::new(Mode::Live, Theme::from_env(), run_info(wf));
+    let end = {
+        let mut guard = match TerminalGuard::enter() {
+            Ok(guard) => guard,
+            Err(e) => {
+                control.request_stop();
+                let _ = runner.join();
+                return Err(e);
+            }
+        };
+        let mut rx = rx;
+        run_loop(
+            &mut guard.terminal,
+            &mut state,
+            &mut rx,
+            &mut CrosstermInput,
+            Some(&control),
+            FRAME,
+        )
+        // The guard drops here: the terminal is restored.
+    };
+    match end {
+        Ok(end) if end.aborted => Ok(LiveEnd::Aborted),
+        Ok(_) => Ok(LiveEnd::Run(
+            runner
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+        )),
+        Err(e) => {
+            control.request_stop();
+            let _ = runner.join();
+            Err(e)
+        }
+    }
+}
+
+/// Shows a run directory: a finished run as it ended, a running one as it
+/// goes (its `events.jsonl` polled).
+pub fn view(run_dir: &Path) -> io::Result<()> {
+    let events = run_dir.join(EVENTS_FILE);
+    let mut tail = Tail::open(&events).map_err(|e| {
+        io::Error::new(
+            e.kind(),
+            format!(
+                "{} is not a crto run directory (cannot open {}: {e})",
+                run_dir.display(),
+                events.display()
+            ),
+        )
+    })?;
+    let info = std::fs::read_to_string(run_dir.join(WORKFLOW_FILE))
+        .ok()
+        .and_then(|text| text.parse::<toml::Table>().ok())
+        .map(|table| {
+            let method = table
+                .get("method")
+                .and_then(|m| m.as_str())
+                .unwrap_or("lgc");
+            let model = table
+                .get("llm")
+                .and_then(|l| l.get("model"))
+                .and_then(|m| m.as_str());
+            RunInfo {
+                model: (method != "lgc")
+                    .then(|| model.map(str::to_owned))
+                    .flatten(),
+            }
+        })
+        .unwrap_or_default();
+    let mut state = UiState::new(Mode::View, Theme::from_env(), info);
+    let mut guard = TerminalGuard::enter()?;
+    run_loop(
+        &mut guard.terminal,
+        &mut state,
+        &mut tail,
+        &mut CrosstermInput,
+        None,
+        FRAME,
+    )?;
+    Ok(())
+}

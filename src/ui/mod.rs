@@ -1,0 +1,27 @@
+//! The terminal UI (ratatui + crossterm): watches a run live (`crto run` on
+//! a terminal) or from its run directory (`crto view RUN_DIR`).
+//!
+//! It only consumes the run's events: the runner runs on its own thread and
+//! writes `events.jsonl` before the UI sees anything, so a slow terminal
+//! neither slows the run nor loses an event. It knows nothing of the
+//! simulator or the optimiser. `state` is the model (`apply`, `on_key`),
+//! `render` draws it, `app` is the frame loop, `terminal` owns the real
+//! terminal, `tail` follows a run directory.
+
+pub mod app;
+pub mod live;
+pub mod render;
+pub mod state;
+pub mod tail;
+pub mod terminal;
+pub mod theme;
+
+pub use app::{
+    ChannelSink, CrosstermInput, FRAME, InputSource, LoopEnd, Next, RunSource, run_loop,
+};
+pub use live::{LiveEnd, run_info, run_live, view};
+pub use state::{Action, Focus, LlmExchange, Mode, RunInfo, RunPhase, UiState};
+pub use theme::Theme;
+
+#[cfg(test)]
+mod tests;

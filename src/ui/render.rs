@@ -1,0 +1,744 @@
+//! Draws a [`UiState`]: a pure function of the state (`impl Widget for
+//! &UiState`), so a frame costs the same whatever the event rate, and tests
+//! draw it into a `TestBackend`.
+//!
+//! Layout, top to bottom: the header (4 rows), the charts (per-step distances
+//! of the rollout in progress, mean goalDist and success rate per iteration),
+//! the iteration table beside the LLM exchanges, the footer (1 row). It stays
+//! readable down to 80x24.
+
+use ratatui::buffer::Buffer;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::Style;
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{
+    Axis, Block, Cell, Chart, Clear, Dataset, GraphType, Paragraph, Row, Table, Widget,
+};
+
+use super::state::{Focus, LlmExchange, Mode, RunPhase, UiState};
+use crate::runner::{ParseResult, Phase};
+
+impl Widget for &UiState {
+    fn render(self, area: Rect, buf: &mut Buffer) {
+        let [header, body, footer] = Layout::vertical([
+            Constraint::Length(4),
+            Constraint::Min(8),
+            Constraint::Length(1),
+        ])
+        .areas(area);
+        let [charts, lower] =
+            Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+        let [steps, goal, success] = Layout::horizontal([
+            Constraint::Percentage(40),
+            Constraint::Percentage(30),
+            Constraint::Percentage(30),
+        ])
+        .areas(charts);
+        // In the LLM phase (no iteration yet) the LLM exchanges get the room.
+        let table_width = if self.iterations.is_empty() && !self.exchanges.is_empty() {
+            area.width * 2 / 5
+        } else {
+            Column::table_width(area.width).min(area.width * 2 / 3)
+        };
+        let [table, llm] =
+            Layout::horizontal([Constraint::Length(table_width), Constraint::Min(20)]).areas(lower);
+        self.render_header(header, buf);
+        self.render_steps(steps, buf);
+        self.render_goal_chart(goal, buf);
+        self.render_success_chart(success, buf);
+        self.render_table(table, buf);
+        self.render_llm(llm, buf);
+        self.render_footer(footer, buf);
+        if self.show_help {
+            self.render_help(area, buf);
+        }
+    }
+}
+
+fn block<'a>(title: impl Into<Line<'a>>, border: Style) -> Block<'a> {
+    Block::bordered().title(title).border_style(border)
+}
+
+fn elapsed(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.1}s")
+    } else {
+        let m = (s / 60.0).floor();
+        format!("{}m{:04.1}s", m as u64, s - m * 60.0)
+    }
+}
+
+/// 12345 → "12,345".
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// A compact axis label: 0.0123 → "0.012", 1.5 → "1.5".
+fn tick(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 10.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 1.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+/// The top of a y-axis that holds `max`, with some headroom.
+fn y_top(max: f64) -> f64 {
+    if max.is_finite() && max > 0.0 {
+        max * 1.1
+    } else {
+        1.0
+    }
+}
+
+/// Splits `text` into lines of at most `width` characters at spaces (a
+/// longer word is cut), keeping its own line breaks.
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let width = width.max(1);
+    let mut lines = Vec::new();
+    for para in text.lines() {
+        let mut line = String::new();
+        let mut len = 0;
+        for word in para.split(' ') {
+            let mut word: Vec<char> = word.chars().collect();
+            if len > 0 && len + 1 + word.len() <= width {
+                line.push(' ');
+                line.extend(&word);
+                len += 1 + word.len();
+                continue;
+            }
+            if len > 0 {
+                lines.push(std::mem::take(&mut line));
+            }
+            while word.len() > width {
+                lines.push(word.drain(..width).collect());
+            }
+            len = word.len();
+            line = word.into_iter().collect();
+        }
+        lines.push(line);
+    }
+    if lines.is_empty() {
+        lines.push(String::new());
+    }
+    lines
+}
+
+impl UiState {
+    fn phase_label(&self) -> String {
+        match self.phase {
+            RunPhase::Starting => "starting".into(),
+            RunPhase::Llm { step } => format!("LLM phase (step {step})"),
+            RunPhase::Iteration { iteration } => format!(
+                "iteration {iteration} of {} ({}/{} rollouts)",
+                self.iterations_planned,
+                self.rollouts_done.min(self.samples),
+                self.samples
+            ),
+            RunPhase::Evaluation => "evaluating the final controller".into(),
+            RunPhase::Done => "done".into(),
+        }
+    }
+
+    fn render_header(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let field = |label: &'static str, value: String, style: Style| {
+            [
+                Span::styled(label, t.label()),
+                Span::raw(" "),
+                Span::styled(value, style),
+                Span::raw("  "),
+            ]
+        };
+        let or_dash = |s: &str| {
+            if s.is_empty() {
+                "-".to_owned()
+            } else {
+                s.to_owned()
+            }
+        };
+        let mut first = Vec::new();
+        first.extend(field("workflow", or_dash(&self.name), t.value()));
+        first.extend(field("method", or_dash(&self.method), t.value()));
+        first.extend(field("task", or_dash(&self.task), t.value()));
+        first.extend(field(
+            "model",
+            self.info.model.clone().unwrap_or_else(|| "-".into()),
+            t.value(),
+        ));
+        if let Some(seed) = self.seed {
+            first.extend(field("seed", seed.to_string(), t.value()));
+        }
+        let outcome_style = match self.summary.as_ref().map(|s| s.outcome.label()) {
+            Some("completed") => t.good(),
+            Some("interrupted") => t.warn(),
+            Some(_) => t.bad(),
+            None => t.value(),
+        };
+        let mut outcome = self.outcome_label().to_owned();
+        if let Some(rate) = self.summary.as_ref().and_then(|s| s.final_success_rate) {
+            outcome.push_str(&format!(" (final success {rate:.2})"));
+        }
+        let mut second = Vec::new();
+        second.extend([Span::styled(self.phase_label(), t.value()), Span::raw("  ")]);
+        second.extend(field("elapsed", elapsed(self.elapsed_s), t.value()));
+        second.extend(field("tokens", thousands(self.tokens()), t.value()));
+        second.extend(field("outcome", outcome, outcome_style));
+        let flag = if self.paused {
+            Some(" PAUSED (p resumes) ")
+        } else if self.quit_requested && !self.finished() && self.mode == Mode::Live {
+            Some(" stopping after the rollouts in flight ")
+        } else {
+            None
+        };
+        let title = match self.mode {
+            Mode::Live => " crto run ",
+            Mode::View => " crto view ",
+        };
+        let mut header = block(Span::styled(title, t.title()), t.border(false));
+        if let Some(flag) = flag {
+            header = header.title(Line::from(Span::styled(flag, t.warn())).right_aligned());
+        }
+        Paragraph::new(vec![Line::from(first), Line::from(second)])
+            .block(header)
+            .render(area, buf);
+    }
+
+    fn render_steps(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let title = match &self.trace {
+            None => " Steps ".to_owned(),
+            Some(trace) => match (trace.phase, trace.iteration) {
+                (Phase::Llm, _) => " Steps: LLM ".to_owned(),
+                (Phase::Lqr, Some(i)) => format!(" Steps: iter {i}, rollout 1 "),
+                (Phase::Lqr, None) => " Steps: evaluation ".to_owned(),
+            },
+        };
+        let block = block(Span::styled(title, t.title()), t.border(false));
+        let points = self.trace.as_ref().map_or(&[][..], |tr| &tr.points[..]);
+        if points.is_empty() {
+            Paragraph::new(Span::styled("waiting for the first step", t.label()))
+                .block(block)
+                .render(area, buf);
+            return;
+        }
+        let reach: Vec<(f64, f64)> = points.iter().map(|&(s, r, _)| (s, r)).collect();
+        let goal: Vec<(f64, f64)> = points.iter().map(|&(s, _, g)| (s, g)).collect();
+        let max = points
+            .iter()
+            .flat_map(|&(_, r, g)| [r, g])
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        let top = y_top(max);
+        let last_step = points.last().map_or(1.0, |p| p.0);
+        let horizon = (self.horizon as f64).max(last_step).max(1.0);
+        let datasets = vec![
+            Dataset::default()
+                .name("reachDist")
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(t.reach())
+                .data(&reach),
+            Dataset::default()
+                .name("goalDist")
+                .marker(if t.color {
+                    Marker::Braille
+                } else {
+                    Marker::Dot
+                })
+                .graph_type(GraphType::Line)
+                .style(t.goal())
+                .data(&goal),
+        ];
+        Chart::new(datasets)
+            .block(block)
+            .x_axis(
+                Axis::default()
+                    .bounds([0.0, horizon])
+                    .labels(["0".to_owned(), format!("{horizon:.0}")]),
+            )
+            .y_axis(
+                Axis::default()
+                    .bounds([0.0, top])
+                    .labels(["0".to_owned(), tick(top)]),
+            )
+            .legend_position(Some(ratatui::widgets::LegendPosition::TopRight))
+            .hidden_legend_constraints((Constraint::Min(0), Constraint::Min(0)))
+            .render(area, buf);
+    }
+
+    fn iteration_chart(&self, area: Rect, buf: &mut Buffer, chart: IterationChart) {
+        let IterationChart {
+            title,
+            value,
+            decimals,
+            fixed_top,
+            style,
+        } = chart;
+        let t = &self.theme;
+        let block = block(Span::styled(title, t.title()), t.border(false));
+        if self.iterations.is_empty() {
+            Paragraph::new(Span::styled("no iteration yet", t.label()))
+                .block(block)
+                .render(area, buf);
+            return;
+        }
+        let data: Vec<(f64, f64)> = self
+            .iterations
+            .iter()
+            .map(|m| (m.iteration as f64, value(m)))
+            .collect();
+        let top = fixed_top.unwrap_or_else(|| {
+            y_top(
+                data.iter()
+                    .map(|p| p.1)
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max),
+            )
+        });
+        let last = data.last().map_or(1.0, |p| p.0);
+        let right = (self.iterations_planned as f64).max(last).max(2.0);
+        let latest = data.last().map_or(0.0, |p| p.1);
+        let marker = if t.color {
+            Marker::Braille
+        } else {
+            Marker::Dot
+        };
+        Chart::new(vec![
+            Dataset::default()
+                .marker(marker)
+                .graph_type(GraphType::Line)
+                .style(style)
+                .data(&data),
+        ])
+        .block(
+            block.title_bottom(Line::from(format!(" last {latest:.decimals$} ")).right_aligned()),
+        )
+        .x_axis(
+            Axis::default()
+                .bounds([1.0, right])
+                .labels(["1".to_owned(), format!("{right:.0}")]),
+        )
+        .y_axis(
+            Axis::default()
+                .bounds([0.0, top])
+                .labels(["0".to_owned(), tick(top)]),
+        )
+        .render(area, buf);
+    }
+
+    fn render_goal_chart(&self, area: Rect, buf: &mut Buffer) {
+        self.iteration_chart(
+            area,
+            buf,
+            IterationChart {
+                title: " Mean goalDist ",
+                value: |m| m.mean_final_goal_dist,
+                decimals: 4,
+                fixed_top: None,
+                style: self.theme.goal(),
+            },
+        );
+    }
+
+    fn render_success_chart(&self, area: Rect, buf: &mut Buffer) {
+        self.iteration_chart(
+            area,
+            buf,
+            IterationChart {
+                title: " Success rate ",
+                value: |m| m.success_rate,
+                decimals: 2,
+                fixed_top: Some(1.0),
+                style: self.theme.success(),
+            },
+        );
+    }
+
+    /// The richest set of columns that fits `width`: narrow tables round
+    /// the time split, then drop goalDist (it has a chart), then keep only
+    /// the essentials.
+    fn table_columns(width: u16) -> Vec<Column> {
+        use Column::*;
+        let sets = [
+            vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 2 },
+            ],
+            vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            vec![It, Cost, Success, Eta, Kl, Step, Times { digits: 1 }],
+            vec![It, Cost, Success, Kl],
+        ];
+        let fits = |set: &Vec<Column>| Column::row_width(set) <= width;
+        sets.iter()
+            .find(|set| fits(set))
+            .unwrap_or(&sets[3])
+            .clone()
+    }
+
+    fn render_table(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let focused = self.focus == Focus::Iterations;
+        let title = format!(
+            " Iterations {}/{} ",
+            self.iterations.last().map_or(0, |m| m.iteration),
+            self.iterations_planned
+        );
+        let block = block(Span::styled(title, t.title()), t.border(focused));
+        let inner = block.inner(area);
+        let columns = Self::table_columns(inner.width);
+        let visible = inner.height.saturating_sub(1) as usize;
+        let len = self.iterations.len();
+        let end = self.table_selected.map_or(len, |i| i + 1).min(len);
+        let start = end.saturating_sub(visible);
+        let rows = self.iterations[start..end]
+            .iter()
+            .enumerate()
+            .map(|(k, m)| {
+                let cells = columns.iter().map(|c| {
+                    let cell = Cell::from(c.value(m));
+                    match c {
+                        Column::Success if m.success_rate >= 0.9 => cell.style(t.good()),
+                        _ => cell,
+                    }
+                });
+                let row = Row::new(cells);
+                if self.table_selected == Some(start + k) {
+                    row.style(t.selected())
+                } else {
+                    row
+                }
+            });
+        let header = Row::new(columns.iter().map(|c| c.header())).style(t.label());
+        Table::new(rows, columns.iter().map(|c| Constraint::Length(c.width())))
+            .header(header)
+            .column_spacing(1)
+            .block(block)
+            .render(area, buf);
+        if len == 0 {
+            let empty = Rect {
+                y: inner.y + 1,
+                height: inner.height.saturating_sub(1),
+                ..inner
+            };
+            Paragraph::new(Span::styled("no iteration yet", t.label())).render(empty, buf);
+        }
+    }
+
+    fn exchange_lines(&self, index: usize, x: &LlmExchange, width: usize) -> Vec<Line<'static>> {
+        let t = &self.theme;
+        let (parse, style) = match x.parse {
+            ParseResult::Ok => ("ok".to_owned(), t.good()),
+            ParseResult::Repaired => ("repaired".to_owned(), t.warn()),
+            ParseResult::Fallback => ("fallback".to_owned(), t.bad()),
+            ParseResult::Clipped { count } => (format!("clipped {count}"), t.warn()),
+        };
+        let head_style = if self.llm_selected == Some(index) {
+            t.selected()
+        } else {
+            t.title()
+        };
+        let head = vec![
+            Span::styled(format!("step {} try {}", x.step, x.attempt), head_style),
+            Span::raw(" "),
+            Span::styled(parse, style),
+        ];
+        let stats = format!(
+            " {:.2}s {}+{} tok ({} cached)",
+            x.latency_s, x.prompt_tokens, x.completion_tokens, x.cached_tokens
+        );
+        let head_width: usize = head.iter().map(|s| s.width()).sum();
+        // The stats go on their own line when the panel is narrow.
+        let mut lines = if head_width + stats.chars().count() <= width {
+            let mut head = head;
+            head.push(Span::styled(stats, t.label()));
+            vec![Line::from(head)]
+        } else {
+            vec![
+                Line::from(head),
+                Line::from(Span::styled(
+                    format!("     {}", stats.trim_start()),
+                    t.label(),
+                )),
+            ]
+        };
+        let body = width.saturating_sub(6).max(1);
+        // The reply first: a long exchange shows its top.
+        for (label, text, style) in [
+            ("reply ", &x.reply, t.value()),
+            ("sent  ", &x.sent, Style::new()),
+        ] {
+            for (k, chunk) in wrap(text, body).into_iter().enumerate() {
+                let prefix = if k == 0 { label } else { "      " };
+                lines.push(Line::from(vec![
+                    Span::styled(prefix, t.label()),
+                    Span::styled(chunk, style),
+                ]));
+            }
+        }
+        lines
+    }
+
+    fn render_llm(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let focused = self.focus == Focus::Llm;
+        let title = if self.exchanges.is_empty() {
+            " LLM exchanges ".to_owned()
+        } else {
+            format!(
+                " LLM exchanges {}/{} ",
+                self.llm_selected.map_or(self.exchanges.len(), |i| i + 1) + self.exchanges_dropped,
+                self.exchanges.len() + self.exchanges_dropped
+            )
+        };
+        let block = block(Span::styled(title, t.title()), t.border(focused));
+        let inner = block.inner(area);
+        if self.exchanges.is_empty() {
+            let text = if self.info.model.is_none() && self.method == "lgc" {
+                "no LLM phase in this run"
+            } else {
+                "no LLM exchange yet"
+            };
+            Paragraph::new(Span::styled(text, t.label()))
+                .block(block)
+                .render(area, buf);
+            return;
+        }
+        // The selected exchange (else the latest) sits at the bottom, the
+        // ones before it above; a long one shows its top.
+        let height = inner.height as usize;
+        let width = inner.width as usize;
+        let selected = self
+            .llm_selected
+            .unwrap_or(self.exchanges.len() - 1)
+            .min(self.exchanges.len() - 1);
+        let mut lines: Vec<Line> = self.exchange_lines(selected, &self.exchanges[selected], width);
+        lines.truncate(height);
+        for i in (0..selected).rev() {
+            if lines.len() >= height {
+                break;
+            }
+            let mut earlier = self.exchange_lines(i, &self.exchanges[i], width);
+            let room = height - lines.len();
+            if earlier.len() > room {
+                earlier.drain(..earlier.len() - room);
+            }
+            earlier.extend(lines);
+            lines = earlier;
+        }
+        Paragraph::new(lines).block(block).render(area, buf);
+    }
+
+    fn render_footer(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let quit = match self.mode {
+            Mode::View => "close",
+            Mode::Live if self.finished() => "quit",
+            Mode::Live => "stop",
+        };
+        let mut spans = vec![Span::styled(" q", t.key()), Span::raw(format!(" {quit}  "))];
+        if self.mode == Mode::Live && !self.finished() {
+            spans.push(Span::styled("p", t.key()));
+            spans.push(Span::raw(if self.paused {
+                " resume  "
+            } else {
+                " pause  "
+            }));
+        }
+        for (key, what) in [
+            ("Tab", " focus  "),
+            ("↑↓ PgUp PgDn", " scroll  "),
+            ("?", " help"),
+        ] {
+            spans.push(Span::styled(key, t.key()));
+            spans.push(Span::raw(what));
+        }
+        let used: usize = spans.iter().map(|s| s.width()).sum();
+        let events = format!("{} events ", thousands(self.events_seen as u64));
+        let pad = (area.width as usize).saturating_sub(used + events.len());
+        if pad > 0 {
+            spans.push(Span::raw(" ".repeat(pad)));
+            spans.push(Span::styled(events, t.label()));
+        }
+        Line::from(spans).render(area, buf);
+    }
+
+    fn render_help(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let keys: [(&str, &str); 8] = [
+            (
+                "q, Ctrl-C",
+                "stop the run after the rollouts in flight, then quit",
+            ),
+            ("", "(after the end: quit; a second Ctrl-C: leave now)"),
+            ("p, Space", "pause / resume the run"),
+            ("Tab", "move the focus: iterations, LLM exchanges"),
+            ("Up Down", "scroll the focused panel"),
+            ("PgUp PgDn", "scroll a page"),
+            ("Home End", "the first row / follow the latest"),
+            ("?", "this help (any key closes it)"),
+        ];
+        let lines: Vec<Line> = keys
+            .iter()
+            .map(|(k, what)| {
+                Line::from(vec![
+                    Span::styled(format!(" {k:<10} "), t.key()),
+                    Span::raw(*what),
+                ])
+            })
+            .collect();
+        let width = area.width.min(72);
+        let height = (lines.len() as u16 + 2).min(area.height);
+        let popup = Rect {
+            x: area.x + (area.width - width) / 2,
+            y: area.y + (area.height - height) / 2,
+            width,
+            height,
+        };
+        Clear.render(popup, buf);
+        Paragraph::new(lines)
+            .block(block(Span::styled(" Keys ", t.title()), t.border(true)))
+            .render(popup, buf);
+    }
+}
+
+/// One per-iteration chart: which metric, its digits, its y-axis top (else
+/// fitted to the data).
+struct IterationChart {
+    title: &'static str,
+    value: fn(&crate::runner::IterationMetrics) -> f64,
+    decimals: usize,
+    fixed_top: Option<f64>,
+    style: Style,
+}
+
+/// A column of the iteration table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Column {
+    It,
+    Cost,
+    Success,
+    GoalDist,
+    Eta,
+    Kl,
+    Step,
+    Times { digits: usize },
+}
+
+impl Column {
+    fn header(self) -> &'static str {
+        match self {
+            Column::It => " it",
+            Column::Cost => "   cost",
+            Column::Success => "succ",
+            Column::GoalDist => "goalDist",
+            Column::Eta => "   eta",
+            Column::Kl => "KL/target",
+            Column::Step => "step",
+            Column::Times { digits: 1 } => "sim/fit/opt",
+            Column::Times { .. } => "sim/fit/opt s",
+        }
+    }
+
+    fn width(self) -> u16 {
+        match self {
+            Column::It => 3,
+            Column::Cost => 7,
+            Column::Success => 4,
+            Column::GoalDist => 8,
+            Column::Eta => 6,
+            Column::Kl => 9,
+            Column::Step => 4,
+            Column::Times { digits } => 3 * digits as u16 + 8,
+        }
+    }
+
+    fn value(self, m: &crate::runner::IterationMetrics) -> String {
+        let fit = |v: f64, decimals: usize, width: usize| {
+            let s = format!("{v:>width$.decimals$}");
+            if s.len() > width {
+                format!("{v:>width$.0}")
+            } else {
+                s
+            }
+        };
+        match self {
+            Column::It => format!("{:>3}", m.iteration),
+            Column::Cost => fit(m.sample_cost, 1, 7),
+            Column::Success => format!("{:>4.2}", m.success_rate),
+            Column::GoalDist => format!("{:>8.4}", m.mean_final_goal_dist),
+            Column::Eta => format!("{:>6.1e}", m.eta),
+            Column::Kl => format!("{:>9}", format!("{:.1}/{:.1}", m.kl, m.kl_target)),
+            Column::Step => fit(m.step_mult, 2, 4),
+            Column::Times { digits } => format!(
+                "{:.d$}/{:.d$}/{:.d$}",
+                m.simulate_s,
+                m.fit_s,
+                m.optimize_s,
+                d = digits
+            ),
+        }
+    }
+
+    fn row_width(columns: &[Column]) -> u16 {
+        columns.iter().map(|c| c.width()).sum::<u16>() + columns.len() as u16 - 1
+    }
+
+    /// The lower row's split: the table as wide as the columns that suit
+    /// the screen (the medium set from 100 columns up, the full from 120).
+    fn table_width(screen: u16) -> u16 {
+        use Column::*;
+        let set = match screen {
+            120.. => vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 2 },
+            ],
+            100.. => vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            _ => vec![It, Cost, Success, Eta, Kl, Step, Times { digits: 1 }],
+        };
+        Column::row_width(&set) + 2
+    }
+}

@@ -1,0 +1,196 @@
+//! The terminal UI in a real terminal: `crto run` inside a detached tmux
+//! session (its own server socket), read back with `capture-pane`, driven
+//! with `send-keys`. Needs the `tmux` binary (CI installs it) and MuJoCo.
+//! Every wait is bounded, and the tmux server is killed on every path.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const WAIT: Duration = Duration::from_secs(60);
+
+/// A tmux server of its own; dropping it kills the server and its session.
+struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    fn start(name: &str, command: &str) -> Tmux {
+        let tmux = Tmux {
+            socket: format!("crto-test-{}-{name}", std::process::id()),
+        };
+        let status = Command::new("tmux")
+            .args(["-L", &tmux.socket, "-f", "/dev/null"])
+            .args(["new-session", "-d", "-x", "100", "-y", "30", "-s", "crto"])
+            .arg(command)
+            .env_remove("TMUX")
+            .env("TERM", "xterm-256color")
+            .status()
+            .expect("tmux must be installed to run this test (apt-get install -y tmux)");
+        assert!(status.success(), "tmux new-session failed: {status}");
+        tmux
+    }
+
+    fn tmux(&self, args: &[&str]) -> String {
+        let out = Command::new("tmux")
+            .args(["-L", &self.socket])
+            .args(args)
+            .output()
+            .expect("tmux runs");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    fn capture(&self) -> String {
+        self.tmux(&["capture-pane", "-p", "-t", "crto"])
+    }
+
+    /// Polls the screen until `pred` holds; panics with the last screen.
+    fn wait_for(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
+        let start = Instant::now();
+        loop {
+            let screen = self.capture();
+            if pred(&screen) {
+                return screen;
+            }
+            if start.elapsed() > WAIT {
+                panic!("timed out waiting for {what}; the screen:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux")
+            .args(["-L", &self.socket, "kill-server"])
+            .output();
+    }
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `crto run` on the button-press workflow, then its exit code into a file;
+/// the shell then waits so the pane (the restored terminal) stays readable.
+fn run_command(out: &Path, iterations: usize) -> String {
+    format!(
+        "cd '{}' && '{}' run workflows/button-press-lgc.toml --set lqr.iterations={iterations} --out '{}'; echo EXIT=$? > '{}/exit'; sleep 120",
+        root().display(),
+        env!("CARGO_BIN_EXE_crto"),
+        out.display(),
+        out.display(),
+    )
+}
+
+fn wait_for_exit(out: &Path, tmux: &Tmux) -> String {
+    let start = Instant::now();
+    let path = out.join("exit");
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&path)
+            && text.ends_with('\n')
+        {
+            return text.trim().to_owned();
+        }
+        if start.elapsed() > WAIT {
+            panic!("crto did not exit after q; the screen:\n{}", tmux.capture());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The one run directory under `out`.
+fn run_dir(out: &Path) -> PathBuf {
+    let runs: Vec<PathBuf> = std::fs::read_dir(out.join("button-press-lgc"))
+        .expect("the run directory exists")
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    runs[0].clone()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+fn last_event_type(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let last = text.lines().last().expect("events were written");
+    let event: serde_json::Value = serde_json::from_str(last).unwrap();
+    event["event"]["type"].as_str().unwrap().to_owned()
+}
+
+/// The terminal is back: the alternate screen is off and the cursor shows.
+fn assert_restored(tmux: &Tmux) {
+    let flags = tmux.tmux(&[
+        "display-message",
+        "-p",
+        "-t",
+        "crto",
+        "#{alternate_on} #{cursor_flag}",
+    ]);
+    assert_eq!(flags.trim(), "0 1", "alternate screen, cursor visible");
+}
+
+#[test]
+fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
+    let out = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start("done", &run_command(out.path(), 3));
+
+    let first = tmux.wait_for("an iteration in the header", |s| {
+        s.contains("iteration ") && s.contains(" of 3")
+    });
+    let last = tmux.wait_for("the end of the run", |s| {
+        s.contains("outcome completed") && s.contains("Iterations 3/3")
+    });
+    assert_ne!(first, last, "the numbers change while the run goes");
+    for panel in [
+        "crto run",
+        "workflow button-press-lgc",
+        "Steps",
+        "Mean goalDist",
+        "Success rate",
+        "Iterations 3/3",
+        "LLM exchanges",
+        "no LLM phase in this run",
+        "sim/fit/opt",
+        "q quit",
+    ] {
+        assert!(last.contains(panel), "no {panel:?} on the screen:\n{last}");
+    }
+    println!("the screen at the end of the run:\n{last}");
+
+    tmux.tmux(&["send-keys", "-t", "crto", "q"]);
+    assert_eq!(wait_for_exit(out.path(), &tmux), "EXIT=0");
+    assert_restored(&tmux);
+    let screen = tmux.wait_for("the summary line", |s| s.contains("completed after 3/3"));
+    assert!(
+        !screen.contains("Mean goalDist"),
+        "UI left on screen:\n{screen}"
+    );
+
+    let dir = run_dir(out.path());
+    assert_eq!(summary(&dir)["outcome"], "completed");
+    assert_eq!(last_event_type(&dir), "run_finished");
+    let rows = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 4, "a header and 3 rows:\n{rows}");
+}
+
+#[test]
+fn q_mid_run_stops_it_interrupted_with_130() {
+    let out = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start("stop", &run_command(out.path(), 50));
+
+    tmux.wait_for("the first iteration", |s| s.contains("iteration 1 of 50"));
+    tmux.tmux(&["send-keys", "-t", "crto", "q"]);
+    assert_eq!(wait_for_exit(out.path(), &tmux), "EXIT=130");
+    assert_restored(&tmux);
+
+    let dir = run_dir(out.path());
+    let summary = summary(&dir);
+    assert_eq!(summary["outcome"], "interrupted");
+    assert!(summary["iterations_completed"].as_u64().unwrap() < 50);
+    assert_eq!(last_event_type(&dir), "run_finished");
+}
