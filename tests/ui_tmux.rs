@@ -162,6 +162,29 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
     }
     println!("the screen at the end of the run:\n{last}");
 
+    // Down to 80x24 the panels stay.
+    tmux.tmux(&["resize-window", "-t", "crto", "-x", "80", "-y", "24"]);
+    let small = tmux.wait_for("the UI redrawn at 80x24", |s| {
+        let lines: Vec<&str> = s.lines().collect();
+        // Redrawn, not clipped: the header's corner is in column 80.
+        lines.len() <= 24
+            && lines
+                .first()
+                .is_some_and(|l| l.chars().count() == 80 && l.ends_with('┐'))
+            && lines.iter().any(|l| l.contains("q quit"))
+    });
+    for panel in [
+        "outcome completed",
+        "Steps",
+        "Mean goalDist",
+        "Success rate",
+        "LLM exchanges",
+        "q quit",
+    ] {
+        assert!(small.contains(panel), "no {panel:?} at 80x24:\n{small}");
+    }
+    println!("the screen at 80x24:\n{small}");
+
     tmux.tmux(&["send-keys", "-t", "crto", "q"]);
     assert_eq!(wait_for_exit(out.path(), &tmux), "EXIT=0");
     assert_restored(&tmux);
@@ -176,6 +199,25 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
     assert_eq!(last_event_type(&dir), "run_finished");
     let rows = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();
     assert_eq!(rows.lines().count(), 4, "a header and 3 rows:\n{rows}");
+
+    // `crto view` shows the finished run from its events.jsonl.
+    std::fs::remove_file(out.path().join("exit")).unwrap();
+    let viewer = Tmux::start(
+        "view",
+        &format!(
+            "'{}' view '{}'; echo EXIT=$? > '{}/exit'; sleep 120",
+            env!("CARGO_BIN_EXE_crto"),
+            dir.display(),
+            out.path().display()
+        ),
+    );
+    let screen = viewer.wait_for("the viewer", |s| {
+        s.contains("crto view") && s.contains("outcome completed") && s.contains("Iterations 3/3")
+    });
+    assert!(screen.contains("q close"), "{screen}");
+    viewer.tmux(&["send-keys", "-t", "crto", "q"]);
+    assert_eq!(wait_for_exit(out.path(), &viewer), "EXIT=0");
+    assert_restored(&viewer);
 }
 
 #[test]
