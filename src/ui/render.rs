@@ -142,11 +142,18 @@ impl UiState {
         match self.phase {
             RunPhase::Starting => "starting".into(),
             RunPhase::Llm { step } => format!("LLM phase (step {step})"),
+            // The runner records a batch once it is simulated, then fits.
+            RunPhase::Iteration { iteration }
+                if self.samples > 0 && self.rollouts_done >= self.samples =>
+            {
+                format!(
+                    "iteration {iteration} of {} (fit and optimise)",
+                    self.iterations_planned
+                )
+            }
             RunPhase::Iteration { iteration } => format!(
                 "iteration {iteration} of {} ({}/{} rollouts)",
-                self.iterations_planned,
-                self.rollouts_done.min(self.samples),
-                self.samples
+                self.iterations_planned, self.rollouts_done, self.samples
             ),
             RunPhase::Evaluation => "evaluating the final controller".into(),
             RunPhase::Done => "done".into(),

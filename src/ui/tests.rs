@@ -511,3 +511,28 @@ fn ui_types_cross_threads() {
     send::<RunEvent>();
     send::<crate::runner::RunFailure>();
 }
+
+fn header_line(state: &UiState) -> String {
+    let terminal = draw(state, 100, 30);
+    let buf = terminal.backend().buffer();
+    (0..100).map(|x| buf[(x, 2)].symbol()).collect::<String>()
+}
+
+#[test]
+fn the_phase_follows_the_run() {
+    let mut events = vec![started("lgc")];
+    assert!(header_line(&lgc_state(&events)).contains("│starting "));
+    assert!(header_line(&mid_llm()).contains("│LLM phase (step 3) "));
+    events.extend(iterations(4));
+    let mut batch: Vec<RunEvent> = iterations(5).split_off(iterations(4).len());
+    batch.pop(); // iteration 5's rollouts are recorded, not yet its metrics
+    events.extend(batch);
+    assert!(
+        header_line(&lgc_state(&events)).contains("iteration 5 of 10 (fit and optimise)"),
+        "{}",
+        header_line(&lgc_state(&events))
+    );
+    events.push(step(Phase::Lqr, None, 0, 1, 4.0));
+    assert!(header_line(&lgc_state(&events)).contains("evaluating the final controller"));
+    assert!(header_line(&lgc_state(&finished())).contains("│done "));
+}
