@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Installs what crto needs on Debian 12, once: MuJoCo 2.2.2
 # (libmujoco-dev) and libclang (bindgen generates the MuJoCo bindings from
-# its headers), python3-venv for the local LLM server's venv. Safe to run
+# its headers), python3-venv for the local LLM server's venv, tmux for
+# the terminal-UI test. Safe to run
 # again: it installs nothing already there.
 set -euo pipefail
 
-packages=(libmujoco-dev libclang-dev pkg-config python3-venv)
+packages=(libmujoco-dev libclang-dev pkg-config python3-venv tmux)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
