@@ -1,0 +1,164 @@
+//! Where replies come from: one trait, three providers. `openai` is the
+//! HTTP client ([`super::OpenAiClient`]); `scripted` answers with the task's
+//! expert through the same protocol (no network); `replay` answers from an
+//! earlier run's `llm.jsonl`.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::exchange::ExchangeRecord;
+use super::prompt::{Message, action_message};
+use super::{LlmError, memory};
+use crate::sim::{Feedback, TaskKind, expert_action};
+
+/// What a backend knows about the call beyond the messages.
+#[derive(Debug, Clone, Copy)]
+pub struct ChatContext<'a> {
+    pub step: usize,
+    /// 0 for the step's first request, then one per repair.
+    pub attempt: u32,
+    /// The feedback the step's state message was made from.
+    pub feedback: &'a Feedback,
+    /// sha256 (hex) of the request's messages as JSON.
+    pub digest: &'a str,
+}
+
+/// Token accounting of one call, as the server reports it (`None` when it
+/// does not).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Usage {
+    pub prompt_tokens: Option<u64>,
+    /// Prompt tokens served from the server's prefix cache.
+    pub cached_tokens: Option<u64>,
+    pub completion_tokens: Option<u64>,
+}
+
+/// One reply.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChatReply {
+    pub text: String,
+    pub usage: Usage,
+}
+
+/// Messages in, reply and tokens out. Transport trouble is an `LlmError`
+/// (after the backend's own retries); a reply in the wrong format is not.
+pub trait ChatBackend: Send {
+    /// The provider's name for records and messages.
+    fn name(&self) -> &'static str;
+    fn complete(
+        &mut self,
+        messages: &[Message],
+        ctx: &ChatContext<'_>,
+    ) -> Result<ChatReply, LlmError>;
+}
+
+/// The `scripted` provider: the expert's action for the step's feedback,
+/// formatted as `action = [..]`.
+#[derive(Debug, Clone)]
+pub struct ScriptedBackend {
+    pub task: TaskKind,
+}
+
+impl ChatBackend for ScriptedBackend {
+    fn name(&self) -> &'static str {
+        "scripted"
+    }
+    fn complete(
+        &mut self,
+        _messages: &[Message],
+        ctx: &ChatContext<'_>,
+    ) -> Result<ChatReply, LlmError> {
+        Ok(ChatReply {
+            text: action_message(&expert_action(self.task, ctx.feedback)),
+            usage: Usage::default(),
+        })
+    }
+}
+
+/// The `replay` provider: the replies of an earlier run's records, in
+/// order. Each call must match the next record's step, attempt and request
+/// digest; otherwise the run has diverged from the recording.
+#[derive(Debug, Clone)]
+pub struct ReplayBackend {
+    path: PathBuf,
+    records: Vec<ExchangeRecord>,
+    next: usize,
+}
+
+impl ReplayBackend {
+    pub fn open(path: &Path) -> Result<ReplayBackend, LlmError> {
+        Ok(ReplayBackend::from_records(path, memory::read_jsonl(path)?))
+    }
+
+    /// `path` is only named in errors.
+    pub fn from_records(path: &Path, records: Vec<ExchangeRecord>) -> ReplayBackend {
+        ReplayBackend {
+            path: path.to_owned(),
+            records,
+            next: 0,
+        }
+    }
+
+    /// Records not yet replayed.
+    pub fn remaining(&self) -> usize {
+        self.records.len() - self.next
+    }
+}
+
+impl ChatBackend for ReplayBackend {
+    fn name(&self) -> &'static str {
+        "replay"
+    }
+    fn complete(
+        &mut self,
+        _messages: &[Message],
+        ctx: &ChatContext<'_>,
+    ) -> Result<ChatReply, LlmError> {
+        let fail = |message: String| LlmError::Replay {
+            path: self.path.clone(),
+            message,
+        };
+        let Some(rec) = self.records.get(self.next) else {
+            return Err(fail(format!(
+                "the transcript ran out: it has {} replies, the run asks for another at step {} attempt {}",
+                self.records.len(),
+                ctx.step,
+                ctx.attempt
+            )));
+        };
+        if rec.step != ctx.step || rec.attempt != ctx.attempt {
+            return Err(fail(format!(
+                "record {} is step {} attempt {}, the run is at step {} attempt {}",
+                self.next + 1,
+                rec.step,
+                rec.attempt,
+                ctx.step,
+                ctx.attempt
+            )));
+        }
+        if rec.request_digest != ctx.digest {
+            return Err(fail(format!(
+                "the run diverged at step {} attempt {}: its request differs from the recorded one \
+                 (digest {} vs {}); the prompts, demos, memory or environment changed",
+                ctx.step,
+                ctx.attempt,
+                short(ctx.digest),
+                short(&rec.request_digest)
+            )));
+        }
+        self.next += 1;
+        Ok(ChatReply {
+            text: rec.reply.clone(),
+            usage: Usage {
+                prompt_tokens: rec.prompt_tokens,
+                cached_tokens: rec.cached_tokens,
+                completion_tokens: rec.completion_tokens,
+            },
+        })
+    }
+}
+
+fn short(digest: &str) -> &str {
+    &digest[..digest.len().min(12)]
+}

@@ -1,0 +1,477 @@
+//! The `openai` provider: any OpenAI-compatible `POST
+//! {base_url}/chat/completions` (OpenAI, vLLM, Ollama, llama.cpp's
+//! `llama-server`), with retries, the API key, constrained decoding and
+//! token accounting. Async inside (reqwest + tokio), blocking outside: the
+//! client owns a current-thread runtime and `block_on`s each call.
+
+use std::fmt;
+use std::time::Duration;
+
+use serde_json::{Value, json};
+
+use super::LlmError;
+use super::backend::{ChatBackend, ChatContext, ChatReply, Usage};
+use super::prompt::Message;
+use crate::workflow::{Constrain, LlmConfig};
+
+/// An API key. `Debug` and `Display` print `***`; only
+/// [`Secret::expose`] gives the key, for the `Authorization` header.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Secret(String);
+
+impl Secret {
+    pub fn new(key: impl Into<String>) -> Secret {
+        Secret(key.into())
+    }
+    /// The key in the environment variable `name`, if set and not empty.
+    pub fn from_env(name: &str) -> Option<Secret> {
+        if name.is_empty() {
+            return None;
+        }
+        std::env::var(name)
+            .ok()
+            .filter(|k| !k.trim().is_empty())
+            .map(|k| Secret(k.trim().to_owned()))
+    }
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+impl fmt::Debug for Secret {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("***")
+    }
+}
+
+impl fmt::Display for Secret {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("***")
+    }
+}
+
+/// llama.cpp GBNF for one action line, numbers in [-1, 1] with up to 3
+/// decimals: `action = [n, n, n, n]`.
+pub const ACTION_GRAMMAR: &str = r#"root ::= "action = [" num ", " num ", " num ", " num "]"
+num ::= "-"? ( "0" ( "." [0-9] [0-9]? [0-9]? )? | "1" ( "." "0" "0"? "0"? )? )
+"#;
+
+/// JSON schema of `{"action": [4 numbers in [-1, 1]]}`.
+pub fn action_json_schema() -> Value {
+    json!({
+        "type": "object",
+        "properties": {
+            "action": {
+                "type": "array",
+                "items": {"type": "number", "minimum": -1.0, "maximum": 1.0},
+                "minItems": 4,
+                "maxItems": 4
+            }
+        },
+        "required": ["action"],
+        "additionalProperties": false
+    })
+}
+
+/// Bodies larger than this are rejected (a runaway reply, not an action).
+pub const MAX_BODY_BYTES: usize = 4 << 20;
+
+/// Everything the client needs; [`ClientConfig::from_llm`] takes it from
+/// `[llm]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClientConfig {
+    /// e.g. `http://127.0.0.1:8080/v1` (no trailing `/chat/completions`).
+    pub base_url: String,
+    pub model: String,
+    pub temperature: f64,
+    pub seed: u64,
+    pub max_tokens: u32,
+    pub stop: Vec<String>,
+    /// Whole-request timeout.
+    pub timeout: Duration,
+    /// Retries after the first try (so `retries + 1` tries at most).
+    pub retries: u32,
+    pub constrain: Constrain,
+    /// Send llama.cpp's `cache_prompt: true` (OpenAI's own API rejects
+    /// unknown fields, so it is off for api.openai.com).
+    pub cache_prompt: bool,
+    /// The first backoff; it doubles per retry (capped at 30 s), with
+    /// ±25 % jitter. A `Retry-After` header overrides it.
+    pub backoff: Duration,
+}
+
+impl ClientConfig {
+    pub fn from_llm(llm: &LlmConfig) -> ClientConfig {
+        ClientConfig {
+            base_url: llm.base_url.clone(),
+            model: llm.model.clone(),
+            temperature: llm.temperature,
+            seed: llm.seed,
+            max_tokens: llm.max_tokens,
+            stop: llm.stop.clone(),
+            timeout: Duration::from_secs(llm.timeout_s.max(1)),
+            retries: llm.retries,
+            constrain: llm.constrain,
+            cache_prompt: !llm.base_url.contains("api.openai.com"),
+            backoff: Duration::from_millis(500),
+        }
+    }
+
+    /// `{base_url}/chat/completions`.
+    pub fn endpoint(&self) -> String {
+        format!("{}/chat/completions", self.base_url.trim_end_matches('/'))
+    }
+
+    /// The JSON body of a request.
+    pub fn body(&self, messages: &[Message]) -> Value {
+        let mut body = json!({
+            "model": self.model,
+            "messages": messages,
+            "temperature": self.temperature,
+            "seed": self.seed,
+            "max_tokens": self.max_tokens,
+            "stream": false,
+        });
+        if !self.stop.is_empty() {
+            body["stop"] = json!(self.stop);
+        }
+        if self.cache_prompt {
+            body["cache_prompt"] = json!(true);
+        }
+        match self.constrain {
+            Constrain::Grammar => body["grammar"] = json!(ACTION_GRAMMAR),
+            Constrain::JsonSchema => {
+                body["response_format"] = json!({
+                    "type": "json_schema",
+                    "json_schema": {"name": "action", "strict": true, "schema": action_json_schema()}
+                })
+            }
+            Constrain::None => {}
+        }
+        body
+    }
+}
+
+/// One try's failure: whether to retry, how long the server asked to wait.
+enum TryError {
+    Retry {
+        why: String,
+        retry_after: Option<Duration>,
+    },
+    Fatal(LlmError),
+}
+
+/// The `openai` provider.
+pub struct OpenAiClient {
+    config: ClientConfig,
+    key: Option<Secret>,
+    http: reqwest::Client,
+    runtime: tokio::runtime::Runtime,
+}
+
+impl fmt::Debug for OpenAiClient {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("OpenAiClient")
+            .field("config", &self.config)
+            .field("key", &self.key)
+            .finish()
+    }
+}
+
+impl OpenAiClient {
+    /// `key` is sent as `Authorization: Bearer` when present (local servers
+    /// need none); take it with [`Secret::from_env`] of `llm.api_key_env`.
+    pub fn new(config: ClientConfig, key: Option<Secret>) -> Result<OpenAiClient, LlmError> {
+        let http = reqwest::Client::builder()
+            .timeout(config.timeout)
+            .connect_timeout(config.timeout.min(Duration::from_secs(10)))
+            .build()
+            .map_err(|e| LlmError::ClientSetup(e.to_string()))?;
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| LlmError::ClientSetup(e.to_string()))?;
+        Ok(OpenAiClient {
+            config,
+            key,
+            http,
+            runtime,
+        })
+    }
+
+    /// From `[llm]`, with the key from the variable `api_key_env` names.
+    pub fn from_llm(llm: &LlmConfig) -> Result<OpenAiClient, LlmError> {
+        OpenAiClient::new(
+            ClientConfig::from_llm(llm),
+            Secret::from_env(&llm.api_key_env),
+        )
+    }
+
+    pub fn config(&self) -> &ClientConfig {
+        &self.config
+    }
+
+    /// One chat completion, retried on connect errors, timeouts, 408, 429
+    /// and 5xx with exponential backoff and jitter (or the server's
+    /// `Retry-After`).
+    pub fn chat(&self, messages: &[Message]) -> Result<ChatReply, LlmError> {
+        let endpoint = self.config.endpoint();
+        let body =
+            serde_json::to_vec(&self.config.body(messages)).expect("a JSON value serialises");
+        let tries = self.config.retries + 1;
+        let mut last = String::new();
+        for attempt in 0..tries {
+            match self.runtime.block_on(self.try_once(&endpoint, &body)) {
+                Ok(reply) => return Ok(reply),
+                Err(TryError::Fatal(e)) => return Err(e),
+                Err(TryError::Retry { why, retry_after }) => {
+                    last = why;
+                    if attempt + 1 < tries {
+                        std::thread::sleep(retry_after.unwrap_or_else(|| self.backoff(attempt)));
+                    }
+                }
+            }
+        }
+        Err(LlmError::GaveUp {
+            endpoint: endpoint.clone(),
+            attempts: tries,
+            last: self.redact(&last),
+            hint: format!(
+                "check that the server is running and answers at {endpoint} (llm.base_url), \
+                 that llm.model names a model it serves, and raise llm.timeout_s or llm.retries for a slow one"
+            ),
+        })
+    }
+
+    fn backoff(&self, attempt: u32) -> Duration {
+        let base = self.config.backoff.as_secs_f64() * 2f64.powi(attempt as i32);
+        let jitter = 0.75 + 0.5 * rand::random::<f64>();
+        Duration::from_secs_f64(base.min(30.0) * jitter)
+    }
+
+    /// Removes the key from text a server sent (it may echo headers).
+    fn redact(&self, text: &str) -> String {
+        match &self.key {
+            Some(k) if !k.expose().is_empty() => text.replace(k.expose(), "***"),
+            _ => text.to_owned(),
+        }
+    }
+
+    async fn try_once(&self, endpoint: &str, body: &[u8]) -> Result<ChatReply, TryError> {
+        let mut request = self
+            .http
+            .post(endpoint)
+            .header("content-type", "application/json")
+            .body(body.to_vec());
+        if let Some(key) = &self.key {
+            request = request.header("authorization", format!("Bearer {}", key.expose()));
+        }
+        let mut response = request.send().await.map_err(|e| self.transport(e))?;
+        let status = response.status();
+        let retry_after = response
+            .headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.trim().parse::<u64>().ok())
+            .map(|s| Duration::from_secs(s.min(300)));
+        let mut bytes = Vec::new();
+        loop {
+            match response.chunk().await {
+                Ok(Some(chunk)) => {
+                    bytes.extend_from_slice(&chunk);
+                    if bytes.len() > MAX_BODY_BYTES {
+                        return Err(TryError::Fatal(self.bad(format!(
+                            "the body exceeds {} MiB (HTTP {})",
+                            MAX_BODY_BYTES >> 20,
+                            status.as_u16()
+                        ))));
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => return Err(self.transport(e)),
+            }
+        }
+        let text = String::from_utf8_lossy(&bytes);
+        let code = status.as_u16();
+        if code == 408 || code == 429 || status.is_server_error() {
+            return Err(TryError::Retry {
+                why: format!("HTTP {code}: {}", excerpt(&self.redact(&text))),
+                retry_after,
+            });
+        }
+        if !status.is_success() {
+            let hint = match code {
+                401 | 403 => "check the API key in the environment variable llm.api_key_env names".to_owned(),
+                404 => "check llm.base_url (it ends before /chat/completions, e.g. http://127.0.0.1:8080/v1) and llm.model".to_owned(),
+                _ => "check the request options in [llm] against what the server accepts".to_owned(),
+            };
+            return Err(TryError::Fatal(LlmError::Status {
+                endpoint: endpoint.to_owned(),
+                status: code,
+                body: excerpt(&self.redact(&text)),
+                hint,
+            }));
+        }
+        let mut reply = parse_completion(&text)
+            .map_err(|reason| TryError::Fatal(self.bad(self.redact(&reason))))?;
+        reply.text = self.redact(&reply.text);
+        Ok(reply)
+    }
+
+    fn transport(&self, e: reqwest::Error) -> TryError {
+        let kind = if e.is_timeout() {
+            format!(
+                "no reply within {:.1} s (timeout)",
+                self.config.timeout.as_secs_f64()
+            )
+        } else if e.is_connect() {
+            "cannot connect".to_owned()
+        } else {
+            "transport error".to_owned()
+        };
+        // reqwest's Display holds the URL and the cause, never headers.
+        let detail = std::iter::successors(Some(&e as &dyn std::error::Error), |e| e.source())
+            .map(|e| e.to_string())
+            .collect::<Vec<_>>()
+            .join(": ");
+        TryError::Retry {
+            why: self.redact(&format!("{kind}: {detail}")),
+            retry_after: None,
+        }
+    }
+
+    fn bad(&self, reason: String) -> LlmError {
+        LlmError::BadResponse {
+            endpoint: self.config.endpoint(),
+            reason,
+        }
+    }
+}
+
+fn excerpt(text: &str) -> String {
+    const MAX: usize = 300;
+    let t = text.trim();
+    if t.len() <= MAX {
+        return t.to_owned();
+    }
+    let mut end = MAX;
+    while !t.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}... ({} bytes)", &t[..end], t.len())
+}
+
+/// The reply text and token counts of a `chat/completions` body.
+pub fn parse_completion(body: &str) -> Result<ChatReply, String> {
+    let v: Value = serde_json::from_str(body)
+        .map_err(|e| format!("the body is not JSON ({e}): {}", excerpt(body)))?;
+    let choices = v
+        .get("choices")
+        .and_then(Value::as_array)
+        .ok_or_else(|| format!("the body has no `choices`: {}", excerpt(body)))?;
+    let first = choices
+        .first()
+        .ok_or_else(|| "`choices` is empty".to_owned())?;
+    let text = first
+        .pointer("/message/content")
+        .and_then(Value::as_str)
+        .ok_or_else(|| {
+            format!(
+                "choices[0] has no message.content: {}",
+                excerpt(&first.to_string())
+            )
+        })?;
+    let u = |p: &str| v.pointer(p).and_then(Value::as_u64);
+    let usage = Usage {
+        prompt_tokens: u("/usage/prompt_tokens"),
+        cached_tokens: u("/usage/prompt_tokens_details/cached_tokens")
+            .or_else(|| u("/timings/cache_n")),
+        completion_tokens: u("/usage/completion_tokens"),
+    };
+    Ok(ChatReply {
+        text: text.to_owned(),
+        usage,
+    })
+}
+
+impl ChatBackend for OpenAiClient {
+    fn name(&self) -> &'static str {
+        "openai"
+    }
+    fn complete(
+        &mut self,
+        messages: &[Message],
+        _ctx: &ChatContext<'_>,
+    ) -> Result<ChatReply, LlmError> {
+        self.chat(messages)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn secret_never_prints() {
+        let s = Secret::new("sk-very-secret");
+        assert_eq!(format!("{s:?} {s}"), "*** ***");
+        let c = OpenAiClient::new(ClientConfig::from_llm(&LlmConfig::default()), Some(s)).unwrap();
+        assert!(!format!("{c:?}").contains("sk-very"));
+    }
+
+    #[test]
+    fn body_carries_the_options_and_the_constraint() {
+        let mut llm = LlmConfig {
+            stop: vec!["\n".into()],
+            seed: 3,
+            ..LlmConfig::default()
+        };
+        let msgs = [Message::user("hi")];
+        let b = ClientConfig::from_llm(&llm).body(&msgs);
+        assert_eq!(b["grammar"], json!(ACTION_GRAMMAR));
+        assert_eq!(b["cache_prompt"], json!(true));
+        assert_eq!(b["stop"], json!(["\n"]));
+        assert_eq!(b["seed"], json!(3));
+        assert_eq!(b["messages"], json!([{"role": "user", "content": "hi"}]));
+        assert!(b.get("response_format").is_none());
+        llm.constrain = Constrain::JsonSchema;
+        llm.base_url = "https://api.openai.com/v1".into();
+        let b = ClientConfig::from_llm(&llm).body(&msgs);
+        assert_eq!(b["response_format"]["type"], json!("json_schema"));
+        assert_eq!(
+            b["response_format"]["json_schema"]["schema"],
+            action_json_schema()
+        );
+        assert!(b.get("grammar").is_none() && b.get("cache_prompt").is_none());
+        llm.constrain = Constrain::None;
+        let b = ClientConfig::from_llm(&llm).body(&msgs);
+        assert!(b.get("grammar").is_none() && b.get("response_format").is_none());
+    }
+
+    #[test]
+    fn usage_from_openai_fields_and_llama_timings() {
+        let r = parse_completion(
+            r#"{"choices":[{"message":{"content":"action = [0, 0, 0, 0]"}}],
+               "usage":{"prompt_tokens":100,"completion_tokens":9,"prompt_tokens_details":{"cached_tokens":64}}}"#,
+        )
+        .unwrap();
+        assert_eq!(r.text, "action = [0, 0, 0, 0]");
+        assert_eq!(
+            r.usage,
+            Usage {
+                prompt_tokens: Some(100),
+                cached_tokens: Some(64),
+                completion_tokens: Some(9)
+            }
+        );
+        let r = parse_completion(
+            r#"{"choices":[{"message":{"content":"x"}}],"usage":{"prompt_tokens":5,"completion_tokens":1},"timings":{"cache_n":4}}"#,
+        )
+        .unwrap();
+        assert_eq!(r.usage.cached_tokens, Some(4));
+        assert_eq!(
+            parse_completion(r#"{"choices":[]}"#).unwrap_err(),
+            "`choices` is empty"
+        );
+    }
+}

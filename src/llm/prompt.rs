@@ -1,0 +1,487 @@
+//! The five prompt sections (role, state space, action space, feedback,
+//! task) as minijinja templates, and the conversation sent to the LLM.
+//!
+//! Message layout (DESIGN.md section 5, the paper's eqs. 5-7):
+//! system = the five sections rendered, then D_dem as user/assistant
+//! turns, then per step a user turn `state = [...], reward = r, goalDist =
+//! g, reachDist = d, successRate = s` and the assistant's reply. The
+//! conversation only grows by appending, so with `memory = "all"` every
+//! request extends the previous one and a server's prompt cache reuses the
+//! whole prefix.
+
+use std::path::{Path, PathBuf};
+
+use minijinja::{Environment, UndefinedBehavior};
+use serde::{Deserialize, Serialize};
+
+use super::LlmError;
+use super::demos::DemoStep;
+use crate::sim::{Action, Feedback, GoalAxis, TaskSpec};
+use crate::workflow::{Memory, PromptsConfig};
+
+/// Who speaks a message (OpenAI chat roles).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    System,
+    User,
+    Assistant,
+}
+
+/// One chat message, serialised as OpenAI's `{"role", "content"}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Message {
+    pub role: Role,
+    pub content: String,
+}
+
+impl Message {
+    pub fn system(content: impl Into<String>) -> Message {
+        Message {
+            role: Role::System,
+            content: content.into(),
+        }
+    }
+    pub fn user(content: impl Into<String>) -> Message {
+        Message {
+            role: Role::User,
+            content: content.into(),
+        }
+    }
+    pub fn assistant(content: impl Into<String>) -> Message {
+        Message {
+            role: Role::Assistant,
+            content: content.into(),
+        }
+    }
+}
+
+/// The facts a prompt template may use, as template variables:
+/// `task`, `threshold`, `axis`, `horizon`, `steps` (H), `state_dim`,
+/// `action_dim`, `action_scale`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskFacts {
+    /// The task's name, e.g. `button-press`.
+    pub task: String,
+    /// Success when goalDist <= this (m).
+    pub threshold: f64,
+    /// The axis goalDist is measured along: `x`, `y`, `z` or `xyz`.
+    pub axis: String,
+    /// T, steps per episode.
+    pub horizon: usize,
+    /// H, steps of the LLM phase.
+    pub steps: usize,
+    /// 14: 7 joint angles then 7 joint velocities.
+    pub state_dim: usize,
+    /// 4: dx, dy, dz, grip.
+    pub action_dim: usize,
+    /// Metres the hand's target moves per unit of action.
+    pub action_scale: f64,
+}
+
+impl TaskFacts {
+    pub fn from_spec(spec: &TaskSpec, steps: usize) -> TaskFacts {
+        TaskFacts {
+            task: spec.name.clone(),
+            threshold: spec.success_threshold,
+            axis: match spec.goal_axis {
+                GoalAxis::X => "x",
+                GoalAxis::Y => "y",
+                GoalAxis::Z => "z",
+                GoalAxis::All => "xyz",
+            }
+            .into(),
+            horizon: spec.horizon,
+            steps,
+            state_dim: 14,
+            action_dim: 4,
+            action_scale: crate::sim::ACTION_SCALE,
+        }
+    }
+}
+
+/// The five section names, in the order they are joined into the system
+/// message.
+pub const SECTIONS: [&str; 5] = ["role", "state_space", "action_space", "feedback", "task"];
+
+/// One section's template: where it came from (shown in errors) and its
+/// text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Section {
+    pub name: String,
+    pub source: String,
+}
+
+/// The five sections' templates, in [`SECTIONS`] order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PromptSections {
+    pub sections: [Section; 5],
+}
+
+fn read_section(path: &Path) -> Result<Section, LlmError> {
+    let source = std::fs::read_to_string(path).map_err(|source| LlmError::PromptRead {
+        path: path.to_owned(),
+        source,
+    })?;
+    Ok(Section {
+        name: path.display().to_string(),
+        source,
+    })
+}
+
+impl PromptSections {
+    /// Loads the five files a workflow's `[prompts]` names.
+    pub fn load(config: &PromptsConfig) -> Result<PromptSections, LlmError> {
+        let paths = [
+            (SECTIONS[0], &config.role),
+            (SECTIONS[1], &config.state_space),
+            (SECTIONS[2], &config.action_space),
+            (SECTIONS[3], &config.feedback),
+            (SECTIONS[4], &config.task),
+        ];
+        let mut out = Vec::with_capacity(5);
+        for (key, path) in paths {
+            let path = path.as_ref().ok_or(LlmError::PromptMissing { key })?;
+            out.push(read_section(path)?);
+        }
+        Ok(PromptSections {
+            sections: out.try_into().expect("five sections were pushed"),
+        })
+    }
+
+    /// The shipped sections of a task under `prompts_dir`: each
+    /// `<task>/<section>.md`, else `common/<section>.md`.
+    pub fn shipped(prompts_dir: &Path, task: &str) -> Result<PromptSections, LlmError> {
+        let mut out = Vec::with_capacity(5);
+        for key in SECTIONS {
+            out.push(read_section(&shipped_path(prompts_dir, task, key))?);
+        }
+        Ok(PromptSections {
+            sections: out.try_into().expect("five sections were pushed"),
+        })
+    }
+}
+
+/// The shipped file for one section (`<task>/` overrides `common/`).
+pub fn shipped_path(prompts_dir: &Path, task: &str, section: &str) -> PathBuf {
+    let own = prompts_dir.join(task).join(format!("{section}.md"));
+    if own.exists() {
+        own
+    } else {
+        prompts_dir.join("common").join(format!("{section}.md"))
+    }
+}
+
+/// Renders the system message: the five sections with the task's facts,
+/// joined by blank lines. A template error names the file and line; an
+/// unknown variable is an error (strict undefined), not an empty string.
+pub fn render_system(sections: &PromptSections, facts: &TaskFacts) -> Result<String, LlmError> {
+    let mut env = Environment::new();
+    env.set_undefined_behavior(UndefinedBehavior::Strict);
+    let mut parts = Vec::with_capacity(5);
+    for section in &sections.sections {
+        let template_error = |e: minijinja::Error| LlmError::Template {
+            file: section.name.clone(),
+            line: e.line(),
+            message: match e.detail() {
+                Some(detail) => format!("{}: {detail}", e.kind()),
+                None => e.kind().to_string(),
+            },
+        };
+        let template = env
+            .template_from_named_str(&section.name, &section.source)
+            .map_err(template_error)?;
+        let text = template
+            .render(minijinja::value::Serde(facts))
+            .map_err(template_error)?;
+        parts.push(text.trim().to_owned());
+    }
+    Ok(parts.join("\n\n"))
+}
+
+/// Formats a float at 3 decimals, never as `-0.000`.
+pub fn fmt3(v: f64) -> String {
+    let s = format!("{v:.3}");
+    if s == "-0.000" { "0.000".into() } else { s }
+}
+
+fn list3(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|&v| fmt3(v))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The step's user message in the paper's format (eq. 6): the 14-D joint
+/// state, reward, goalDist, reachDist and successRate (1 when goalDist is
+/// within the threshold at this step, else 0), every float at 3 decimals.
+pub fn state_message(
+    state: &[f64; 14],
+    reward: f64,
+    goal_dist: f64,
+    reach_dist: f64,
+    success: bool,
+) -> String {
+    format!(
+        "state = [{}], reward = {}, goalDist = {}, reachDist = {}, successRate = {}",
+        list3(state),
+        fmt3(reward),
+        fmt3(goal_dist),
+        fmt3(reach_dist),
+        fmt3(if success { 1.0 } else { 0.0 }),
+    )
+}
+
+/// [`state_message`] of a step's feedback.
+pub fn feedback_message(feedback: &Feedback) -> String {
+    state_message(
+        &feedback.joint_state(),
+        feedback.reward,
+        feedback.goal_dist,
+        feedback.reach_dist,
+        feedback.success,
+    )
+}
+
+/// An action in the reply format (eq. 5): `action = [a, b, c, d]`.
+pub fn action_message(action: &Action) -> String {
+    format!("action = [{}]", list3(action))
+}
+
+/// The whole exchange, append-only: system, demonstrations, then per step
+/// its messages (the state turn, each reply, each corrective turn).
+///
+/// With `Memory::Last(n)` a request holds the system, the demonstrations
+/// and the last `n` steps' messages: the prefix up to the demos stays
+/// cached, but the window's start moves every step, so a server re-reads
+/// the `n` steps after the demos on every call (not just the newest step).
+/// Within one step (its repairs) requests still extend each other.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Conversation {
+    system: Message,
+    demos: Vec<Message>,
+    steps: Vec<Vec<Message>>,
+    memory: Memory,
+}
+
+impl Conversation {
+    pub fn new(system: String, demos: &[DemoStep], memory: Memory) -> Conversation {
+        let demos = demos
+            .iter()
+            .flat_map(|d| {
+                [
+                    Message::user(d.user_message()),
+                    Message::assistant(action_message(&d.action)),
+                ]
+            })
+            .collect();
+        Conversation {
+            system: Message::system(system),
+            demos,
+            steps: Vec::new(),
+            memory,
+        }
+    }
+
+    /// Opens a new step with its state turn.
+    pub fn begin_step(&mut self, user: String) {
+        self.steps.push(vec![Message::user(user)]);
+    }
+
+    /// Appends to the current step (a reply or a corrective turn).
+    ///
+    /// # Panics
+    /// Before the first [`Conversation::begin_step`] (a bug in the caller).
+    pub fn push(&mut self, message: Message) {
+        self.steps
+            .last_mut()
+            .expect("push is called only after begin_step")
+            .push(message);
+    }
+
+    /// The messages of the next request, as `memory` allows.
+    pub fn request(&self) -> Vec<Message> {
+        let keep = match self.memory {
+            Memory::All => self.steps.len(),
+            Memory::Last(n) => n.get().min(self.steps.len()),
+        };
+        let mut out = Vec::with_capacity(1 + self.demos.len() + 4 * keep);
+        out.push(self.system.clone());
+        out.extend(self.demos.iter().cloned());
+        for step in &self.steps[self.steps.len() - keep..] {
+            out.extend(step.iter().cloned());
+        }
+        out
+    }
+
+    /// Every message so far, whatever the memory window.
+    pub fn transcript(&self) -> Vec<Message> {
+        let mut out = vec![self.system.clone()];
+        out.extend(self.demos.iter().cloned());
+        out.extend(self.steps.iter().flatten().cloned());
+        out
+    }
+
+    pub fn steps(&self) -> usize {
+        self.steps.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::TaskKind;
+    use std::num::NonZeroUsize;
+
+    fn facts(kind: TaskKind) -> TaskFacts {
+        TaskFacts::from_spec(&kind.spec(), 20)
+    }
+
+    #[test]
+    fn shipped_prompts_render_for_every_task() {
+        for kind in TaskKind::ALL {
+            let sections = PromptSections::shipped(Path::new("prompts"), kind.name()).unwrap();
+            assert!(
+                sections.sections[4]
+                    .name
+                    .ends_with(&format!("{}/task.md", kind.name()))
+            );
+            let system = render_system(&sections, &facts(kind)).unwrap();
+            let spec = kind.spec();
+            assert!(system.starts_with(
+                "As an agent, you are currently controlling a 7-degree-of-freedom Sawyer robot"
+            ));
+            assert!(
+                system.contains(&format!("{} task", kind.name())),
+                "{system}"
+            );
+            assert!(
+                system.contains(&format!("below {} m", spec.success_threshold)),
+                "{system}"
+            );
+            assert!(system.contains("20 steps of an episode of 200"), "{system}");
+            assert!(system.contains("14-dimensional observation"));
+            assert!(!system.contains("{{") && !system.contains("}}"));
+            assert_eq!(
+                system.matches("\n\n").count(),
+                4,
+                "five sections joined by blank lines"
+            );
+        }
+        let window = render_system(
+            &PromptSections::shipped(Path::new("prompts"), "window-close").unwrap(),
+            &facts(TaskKind::WindowClose),
+        )
+        .unwrap();
+        assert!(window.contains("along the x axis"));
+    }
+
+    #[test]
+    fn template_errors_name_file_and_line() {
+        let mut sections = PromptSections::shipped(Path::new("prompts"), "button-press").unwrap();
+        sections.sections[3] = Section {
+            name: "prompts/x/feedback.md".into(),
+            source: "line one\nthreshold {{ treshold }}\n".into(),
+        };
+        let err = render_system(&sections, &facts(TaskKind::ButtonPress))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("template prompts/x/feedback.md line 2: undefined value"),
+            "{err}"
+        );
+        sections.sections[3].source = "ok\n\n{% if %}".into();
+        let err = render_system(&sections, &facts(TaskKind::ButtonPress))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("template prompts/x/feedback.md line 3: syntax error"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn missing_prompt_file_is_named() {
+        let config = PromptsConfig {
+            role: Some("nope/role.md".into()),
+            ..PromptsConfig::default()
+        };
+        let err = PromptSections::load(&config).unwrap_err().to_string();
+        assert!(
+            err.starts_with("cannot read prompt file nope/role.md: "),
+            "{err}"
+        );
+        let err = PromptSections::load(&PromptsConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "prompts.role is not set; the LLM phase needs all five sections and the demos"
+        );
+    }
+
+    #[test]
+    fn step_message_is_the_papers_format() {
+        let mut state = [0.0; 14];
+        state[0] = 2.0274;
+        state[1] = -0.5666;
+        state[13] = -0.0001;
+        let m = state_message(&state, -0.0564, 0.2, 0.05649, false);
+        assert_eq!(
+            m,
+            "state = [2.027, -0.567, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000], \
+             reward = -0.056, goalDist = 0.200, reachDist = 0.056, successRate = 0.000"
+        );
+        assert_eq!(
+            action_message(&[0.22, -0.33, 1.0, 0.0]),
+            "action = [0.220, -0.330, 1.000, 0.000]"
+        );
+    }
+
+    fn demo() -> DemoStep {
+        DemoStep {
+            step: 0,
+            state: [0.1; 14],
+            reward: 0.0,
+            goal_dist: 0.2,
+            reach_dist: 0.3,
+            success: false,
+            action: [0.5, 0.0, 0.0, -1.0],
+        }
+    }
+
+    #[test]
+    fn memory_all_grows_by_appending_and_last_n_windows() {
+        let mut all = Conversation::new("sys".into(), &[demo()], Memory::All);
+        let mut last = Conversation::new(
+            "sys".into(),
+            &[demo()],
+            Memory::Last(NonZeroUsize::new(2).unwrap()),
+        );
+        let mut previous = all.request();
+        assert_eq!(previous.len(), 3);
+        assert_eq!(
+            previous[2].content,
+            "action = [0.500, 0.000, 0.000, -1.000]"
+        );
+        for step in 0..5 {
+            for c in [&mut all, &mut last] {
+                c.begin_step(format!("state {step}"));
+                c.push(Message::assistant(format!("reply {step}")));
+            }
+            let now = all.request();
+            assert_eq!(
+                &now[..previous.len()],
+                &previous[..],
+                "step {step} is not an extension"
+            );
+            previous = now;
+        }
+        assert_eq!(all.request().len(), 3 + 10);
+        let windowed = last.request();
+        assert_eq!(windowed.len(), 3 + 4);
+        assert_eq!(windowed[3].content, "state 3");
+        assert_eq!(last.transcript(), all.transcript());
+    }
+}

@@ -1,0 +1,446 @@
+//! The `openai` client against a real HTTP server on 127.0.0.1 that
+//! answers canned HTTP/1.1 responses: retries, Retry-After, timeouts, bad
+//! bodies, huge bodies and the API key. Every server thread is bounded by a
+//! deadline, every client by its timeout and retries.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use crto::llm::{ClientConfig, Conversation, LlmError, LlmSession, Message, OpenAiClient, Secret};
+use crto::sim::Feedback;
+use crto::workflow::{Constrain, LlmConfig, Memory};
+
+#[derive(Clone)]
+struct Canned {
+    status: u16,
+    headers: Vec<(&'static str, String)>,
+    body: String,
+    delay: Duration,
+}
+
+fn ok(content: &str) -> Canned {
+    let body = serde_json::json!({
+        "choices": [{"index": 0, "message": {"role": "assistant", "content": content}, "finish_reason": "stop"}],
+        "usage": {"prompt_tokens": 120, "completion_tokens": 14, "prompt_tokens_details": {"cached_tokens": 100}}
+    });
+    Canned {
+        status: 200,
+        headers: vec![],
+        body: body.to_string(),
+        delay: Duration::ZERO,
+    }
+}
+
+fn status(code: u16, body: &str) -> Canned {
+    Canned {
+        status: code,
+        headers: vec![],
+        body: body.into(),
+        delay: Duration::ZERO,
+    }
+}
+
+/// A request as the server saw it: head lines (lowercased names) and body.
+#[derive(Debug, Clone)]
+struct Seen {
+    head: Vec<String>,
+    body: String,
+}
+
+struct Server {
+    addr: SocketAddr,
+    seen: Arc<Mutex<Vec<Seen>>>,
+}
+
+impl Server {
+    /// Answers the i-th connection with `script[i]` (the last one repeats),
+    /// for at most 30 s.
+    fn start(script: Vec<Canned>) -> Server {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        listener.set_nonblocking(true).unwrap();
+        let addr = listener.local_addr().unwrap();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let log = seen.clone();
+        thread::spawn(move || {
+            let deadline = Instant::now() + Duration::from_secs(30);
+            let mut n = 0;
+            while Instant::now() < deadline {
+                match listener.accept() {
+                    Ok((stream, _)) => {
+                        let canned = script[n.min(script.len() - 1)].clone();
+                        n += 1;
+                        let log = log.clone();
+                        thread::spawn(move || answer(stream, canned, log));
+                    }
+                    Err(_) => thread::sleep(Duration::from_millis(5)),
+                }
+            }
+        });
+        Server { addr, seen }
+    }
+
+    fn base_url(&self) -> String {
+        format!("http://{}/v1", self.addr)
+    }
+
+    fn requests(&self) -> Vec<Seen> {
+        self.seen.lock().unwrap().clone()
+    }
+}
+
+fn answer(stream: TcpStream, canned: Canned, log: Arc<Mutex<Vec<Seen>>>) {
+    stream.set_nonblocking(false).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let mut reader = BufReader::new(stream.try_clone().unwrap());
+    let mut head = Vec::new();
+    let mut length = 0;
+    loop {
+        let mut line = String::new();
+        if reader.read_line(&mut line).unwrap_or(0) == 0 {
+            return;
+        }
+        let line = line.trim_end().to_owned();
+        if line.is_empty() {
+            break;
+        }
+        if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+            length = v.trim().parse().unwrap();
+        }
+        head.push(line);
+    }
+    let mut body = vec![0; length];
+    reader.read_exact(&mut body).unwrap();
+    log.lock().unwrap().push(Seen {
+        head,
+        body: String::from_utf8_lossy(&body).into_owned(),
+    });
+    thread::sleep(canned.delay);
+    let mut out = stream;
+    let mut response = format!(
+        "HTTP/1.1 {} Canned\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n",
+        canned.status,
+        canned.body.len()
+    );
+    for (k, v) in &canned.headers {
+        response.push_str(&format!("{k}: {v}\r\n"));
+    }
+    response.push_str("\r\n");
+    let _ = out.write_all(response.as_bytes());
+    let _ = out.write_all(canned.body.as_bytes());
+    let _ = out.flush();
+}
+
+fn config(base_url: &str, retries: u32, timeout: Duration) -> ClientConfig {
+    ClientConfig {
+        retries,
+        timeout,
+        backoff: Duration::from_millis(20),
+        ..ClientConfig::from_llm(&LlmConfig {
+            base_url: base_url.into(),
+            ..LlmConfig::default()
+        })
+    }
+}
+
+fn client(base_url: &str, retries: u32) -> OpenAiClient {
+    OpenAiClient::new(config(base_url, retries, Duration::from_secs(5)), None).unwrap()
+}
+
+fn msgs() -> Vec<Message> {
+    vec![
+        Message::system("sys"),
+        Message::user("state = [0.000], reward = 0.000"),
+    ]
+}
+
+#[test]
+fn connection_refused_is_a_clear_error_after_retries() {
+    let addr = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap();
+    let base = format!("http://{addr}/v1");
+    let started = Instant::now();
+    let err = client(&base, 2).chat(&msgs()).unwrap_err();
+    assert!(started.elapsed() < Duration::from_secs(5));
+    let text = err.to_string();
+    assert!(
+        matches!(err, LlmError::GaveUp { attempts: 3, .. }),
+        "{err:?}"
+    );
+    assert!(
+        text.starts_with(&format!(
+            "the LLM endpoint {base}/chat/completions failed after 3 attempt(s): cannot connect"
+        )),
+        "{text}"
+    );
+    assert!(
+        text.contains("check that the server is running and answers at"),
+        "{text}"
+    );
+}
+
+#[test]
+fn server_error_then_success_is_retried() {
+    let server = Server::start(vec![
+        status(500, "{\"error\":\"overloaded\"}"),
+        status(503, "busy"),
+        ok("action = [0.1, 0.2, 0.3, 0.4]"),
+    ]);
+    let reply = client(&server.base_url(), 3).chat(&msgs()).unwrap();
+    assert_eq!(reply.text, "action = [0.1, 0.2, 0.3, 0.4]");
+    assert_eq!(
+        (
+            reply.usage.prompt_tokens,
+            reply.usage.cached_tokens,
+            reply.usage.completion_tokens
+        ),
+        (Some(120), Some(100), Some(14))
+    );
+    assert_eq!(server.requests().len(), 3);
+}
+
+#[test]
+fn server_errors_past_the_retries_give_up_with_the_last_status() {
+    let server = Server::start(vec![status(502, "bad gateway")]);
+    let err = client(&server.base_url(), 1)
+        .chat(&msgs())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("failed after 2 attempt(s): HTTP 502: bad gateway"),
+        "{err}"
+    );
+    assert_eq!(server.requests().len(), 2);
+}
+
+#[test]
+fn too_many_requests_honours_retry_after() {
+    let mut limited = status(429, "{\"error\":\"rate limited\"}");
+    limited.headers.push(("retry-after", "1".into()));
+    let server = Server::start(vec![limited, ok("action = [0, 0, 0, 1]")]);
+    let started = Instant::now();
+    let reply = client(&server.base_url(), 2).chat(&msgs()).unwrap();
+    let waited = started.elapsed();
+    assert_eq!(reply.text, "action = [0, 0, 0, 1]");
+    assert!(waited >= Duration::from_secs(1), "waited only {waited:?}");
+    assert!(waited < Duration::from_secs(4), "waited {waited:?}");
+    assert_eq!(server.requests().len(), 2);
+}
+
+#[test]
+fn a_slow_reply_times_out_and_is_retried() {
+    let mut slow = ok("action = [1, 1, 1, 1]");
+    slow.delay = Duration::from_secs(2);
+    let server = Server::start(vec![slow, ok("action = [0.5, 0, 0, 0]")]);
+    let c = OpenAiClient::new(
+        config(&server.base_url(), 1, Duration::from_millis(400)),
+        None,
+    )
+    .unwrap();
+    let started = Instant::now();
+    assert_eq!(c.chat(&msgs()).unwrap().text, "action = [0.5, 0, 0, 0]");
+    assert!(
+        started.elapsed() < Duration::from_millis(1800),
+        "{:?}",
+        started.elapsed()
+    );
+
+    let mut slow = ok("late");
+    slow.delay = Duration::from_secs(2);
+    let server = Server::start(vec![slow]);
+    let c = OpenAiClient::new(
+        config(&server.base_url(), 1, Duration::from_millis(300)),
+        None,
+    )
+    .unwrap();
+    let err = c.chat(&msgs()).unwrap_err().to_string();
+    assert!(
+        err.contains("failed after 2 attempt(s): no reply within 0.3 s (timeout)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn invalid_json_is_reported_not_retried() {
+    let server = Server::start(vec![status(200, "<html>not json</html>")]);
+    let err = client(&server.base_url(), 3).chat(&msgs()).unwrap_err();
+    assert!(matches!(err, LlmError::BadResponse { .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(
+        text.starts_with(&format!(
+            "the LLM endpoint {}/chat/completions sent an unusable reply: the body is not JSON",
+            server.base_url()
+        )),
+        "{text}"
+    );
+    assert!(text.contains("<html>not json</html>"), "{text}");
+    assert_eq!(server.requests().len(), 1);
+}
+
+#[test]
+fn empty_choices_is_reported() {
+    let server = Server::start(vec![status(200, "{\"choices\": [], \"usage\": {}}")]);
+    let err = client(&server.base_url(), 3)
+        .chat(&msgs())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.ends_with("sent an unusable reply: `choices` is empty"),
+        "{err}"
+    );
+    assert_eq!(server.requests().len(), 1);
+}
+
+#[test]
+fn a_client_error_is_not_retried_and_says_what_to_check() {
+    let server = Server::start(vec![status(404, "{\"error\":\"model not found\"}")]);
+    let err = client(&server.base_url(), 3)
+        .chat(&msgs())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("answered HTTP 404: {\"error\":\"model not found\"}; check llm.base_url"),
+        "{err}"
+    );
+    assert_eq!(server.requests().len(), 1);
+}
+
+#[test]
+fn a_one_megabyte_reply_is_parsed_and_a_huge_one_rejected() {
+    let content = format!("{}\naction = [0.1, 0.1, 0.1, 0.1]", "x".repeat(1 << 20));
+    let server = Server::start(vec![ok(&content)]);
+    let started = Instant::now();
+    let reply = client(&server.base_url(), 0).chat(&msgs()).unwrap();
+    assert_eq!(reply.text.len(), content.len());
+    assert_eq!(
+        crto::llm::parse_reply(&reply.text),
+        crto::llm::ParseOutcome::Ok([0.1; 4])
+    );
+    assert!(started.elapsed() < Duration::from_secs(5));
+
+    let server = Server::start(vec![ok(&"y".repeat(5 << 20))]);
+    let err = client(&server.base_url(), 2)
+        .chat(&msgs())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.ends_with("sent an unusable reply: the body exceeds 4 MiB (HTTP 200)"),
+        "{err}"
+    );
+    assert_eq!(server.requests().len(), 1);
+}
+
+#[test]
+fn the_request_is_an_openai_chat_completion() {
+    let server = Server::start(vec![ok("action = [0, 0, 0, 0]")]);
+    let mut cfg = config(&server.base_url(), 0, Duration::from_secs(5));
+    cfg.constrain = Constrain::JsonSchema;
+    OpenAiClient::new(cfg, None).unwrap().chat(&msgs()).unwrap();
+    let seen = &server.requests()[0];
+    assert_eq!(seen.head[0], "POST /v1/chat/completions HTTP/1.1");
+    let body: serde_json::Value = serde_json::from_str(&seen.body).unwrap();
+    assert_eq!(body["model"], "smollm2-135m-instruct");
+    assert_eq!(body["messages"][1]["role"], "user");
+    assert_eq!(body["cache_prompt"], true);
+    assert_eq!(body["response_format"]["type"], "json_schema");
+}
+
+fn authorization(seen: &Seen) -> Option<String> {
+    seen.head
+        .iter()
+        .find(|l| l.to_ascii_lowercase().starts_with("authorization:"))
+        .cloned()
+}
+
+fn feedback() -> Feedback {
+    Feedback {
+        step: 0,
+        qpos: [0.0; 7],
+        qvel: [0.0; 7],
+        reward: 0.0,
+        reach_dist: 0.2,
+        goal_dist: 0.1,
+        success: false,
+        tcp: [0.0; 3],
+        object: [0.0; 3],
+        goal: [0.0; 3],
+        hand_target: [0.0; 3],
+    }
+}
+
+#[test]
+fn the_api_key_is_sent_as_bearer_and_never_shown() {
+    const KEY: &str = "sk-test-4f1d2c3b9a";
+    const VAR: &str = "CRTO_LLM_FAULTS_TEST_KEY";
+    // SAFETY: only this test reads or writes this variable.
+    unsafe { std::env::set_var(VAR, KEY) };
+    assert_eq!(
+        Secret::from_env(VAR).map(|s| s.expose().to_owned()),
+        Some(KEY.to_owned())
+    );
+
+    // Sent when the variable is set...
+    let server = Server::start(vec![ok(&format!(
+        "action = [0, 0, 0, 0] (your key was {KEY})"
+    ))]);
+    let llm = LlmConfig {
+        base_url: server.base_url(),
+        api_key_env: VAR.into(),
+        retries: 0,
+        ..LlmConfig::default()
+    };
+    let c = OpenAiClient::from_llm(&llm).unwrap();
+    assert!(!format!("{c:?}").contains(KEY));
+    let mut session = LlmSession::new(
+        Conversation::new("sys".into(), &[], Memory::All),
+        Box::new(c),
+        0,
+    );
+    let outcome = session.step(0, &feedback()).unwrap();
+    assert_eq!(
+        authorization(&server.requests()[0]).as_deref(),
+        Some(format!("authorization: Bearer {KEY}").as_str())
+    );
+    let record = serde_json::to_string(&outcome.records).unwrap();
+    assert!(!record.contains(KEY), "{record}");
+    assert!(record.contains("(your key was ***)"), "{record}");
+
+    // ...and kept out of errors, even when the server echoes it.
+    for canned in [
+        status(401, &format!("{{\"error\":\"invalid key {KEY}\"}}")),
+        status(500, &format!("key {KEY} rejected")),
+    ] {
+        let server = Server::start(vec![canned]);
+        let llm = LlmConfig {
+            base_url: server.base_url(),
+            api_key_env: VAR.into(),
+            retries: 0,
+            ..LlmConfig::default()
+        };
+        let err = OpenAiClient::from_llm(&llm)
+            .unwrap()
+            .chat(&msgs())
+            .unwrap_err();
+        for text in [err.to_string(), format!("{err:?}")] {
+            assert!(!text.contains(KEY), "{text}");
+            assert!(text.contains("***"), "{text}");
+        }
+    }
+
+    // Absent when the variable is not set.
+    let server = Server::start(vec![ok("action = [0, 0, 0, 0]")]);
+    let llm = LlmConfig {
+        base_url: server.base_url(),
+        api_key_env: "CRTO_LLM_FAULTS_UNSET_KEY".into(),
+        retries: 0,
+        ..LlmConfig::default()
+    };
+    OpenAiClient::from_llm(&llm).unwrap().chat(&msgs()).unwrap();
+    assert_eq!(authorization(&server.requests()[0]), None);
+}
