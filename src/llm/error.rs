@@ -47,6 +47,10 @@ pub enum LlmError {
     BadResponse { endpoint: String, reason: String },
     #[error("cannot start the HTTP client: {0}")]
     ClientSetup(String),
+    #[error("llm.provider = \"scripted\" needs a shipped task's expert; task {task} has none")]
+    NoExpert { task: String },
+    #[error("llm.provider = \"replay\" needs llm.replay, the llm.jsonl of an earlier run")]
+    ReplayMissing,
     #[error("replay {}: {message}", path.display())]
     Replay { path: PathBuf, message: String },
     #[error("cannot read {} line {line}: {message}", path.display())]

@@ -16,6 +16,7 @@ mod exchange;
 pub mod memory;
 pub mod parse;
 pub mod prompt;
+mod setup;
 
 pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, ScriptedBackend, Usage};
 pub use client::{ACTION_GRAMMAR, ClientConfig, OpenAiClient, Secret, action_json_schema};
@@ -26,3 +27,4 @@ pub use exchange::{
 pub use memory::{MemoryStore, Transition};
 pub use parse::{ParseIssue, ParseOutcome, parse_reply};
 pub use prompt::{Conversation, Message, PromptSections, Role, TaskFacts, render_system};
+pub use setup::{backend, session, shipped_prompts};
