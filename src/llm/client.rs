@@ -182,6 +182,14 @@ impl OpenAiClient {
     /// `key` is sent as `Authorization: Bearer` when present (local servers
     /// need none); take it with [`Secret::from_env`] of `llm.api_key_env`.
     pub fn new(config: ClientConfig, key: Option<Secret>) -> Result<OpenAiClient, LlmError> {
+        // TLS is rustls with ring: a small C build with gcc, no system
+        // OpenSSL (not on a fresh machine) and not aws-lc's long build.
+        // rustls 0.23.48 deprecates ring's provider only for lacking
+        // post-quantum key exchange, which a chat API does not need.
+        // Installing the process-wide provider fails harmlessly when one is
+        // already set.
+        #[allow(deprecated)]
+        let _ = rustls::crypto::ring::default_provider().install_default();
         let http = reqwest::Client::builder()
             .timeout(config.timeout)
             .connect_timeout(config.timeout.min(Duration::from_secs(10)))
@@ -351,6 +359,9 @@ impl OpenAiClient {
 fn excerpt(text: &str) -> String {
     const MAX: usize = 300;
     let t = text.trim();
+    if t.is_empty() {
+        return "(empty body)".to_owned();
+    }
     if t.len() <= MAX {
         return t.to_owned();
     }
@@ -410,6 +421,15 @@ impl ChatBackend for OpenAiClient {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_https_client_builds_without_system_tls() {
+        let llm = LlmConfig {
+            base_url: "https://api.openai.com/v1".into(),
+            ..LlmConfig::default()
+        };
+        assert!(OpenAiClient::from_llm(&llm).is_ok());
+    }
 
     #[test]
     fn secret_never_prints() {
