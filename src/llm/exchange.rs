@@ -112,7 +112,9 @@ impl LlmSession {
     }
 
     /// Asks for the action at `step`, given that step's feedback (the
-    /// state before the action). Only transport failures are errors.
+    /// state before the action). Only transport failures are errors (the
+    /// openai client has retried by then); they leave the step's unanswered
+    /// turns in the conversation, so the phase should end there.
     pub fn step(&mut self, step: usize, feedback: &Feedback) -> Result<StepOutcome, LlmError> {
         let mut sent = feedback_message(feedback);
         self.conversation.begin_step(sent.clone());

@@ -68,6 +68,14 @@ pub fn shipped_prompts(prompts_dir: &Path, task: &str) -> PromptsConfig {
     }
 }
 
+/// The session and the client move to the runner's worker thread.
+const _: () = {
+    const fn send<T: Send>() {}
+    send::<LlmSession>();
+    send::<OpenAiClient>();
+    send::<super::memory::MemoryStore>();
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;
