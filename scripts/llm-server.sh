@@ -53,8 +53,10 @@ start() {
   fi
   install
   # -t 1: on 2 cores, two generation threads are ~4x slower than one.
+  # -c 16384: the five sections and 25 demo turns take ~5,400 tokens, and
+  # the conversation grows by ~130 a step.
   setsid nohup "$VENV/bin/llama-server-vulkan" -m "$(model_path)" --host 127.0.0.1 --port "$port" \
-    -c 8192 -np 1 -t 1 -tb 2 --no-webui -a "$MODEL_ALIAS" >"$logfile" 2>&1 &
+    -c 16384 -np 1 -t 1 -tb 2 --no-webui -a "$MODEL_ALIAS" >"$logfile" 2>&1 &
   echo $! >"$pidfile"
   for _ in $(seq 1 120); do
     if healthy; then
@@ -75,6 +77,8 @@ start() {
 stop() {
   if [ -f "$pidfile" ]; then
     kill "$(cat "$pidfile")" 2>/dev/null || true
+    # The console script may exec the real binary under another name.
+    pkill -f -- "--port $port .*-a $MODEL_ALIAS" 2>/dev/null || true
     rm -f "$pidfile"
   fi
 }

@@ -54,6 +54,8 @@ impl Error {
             Error::Interrupted => 130,
             Error::Run(RunFailure::Unsupported(_)) => 2,
             Error::Run(RunFailure::Setup(RunError::Sim(e))) => sim_exit_code(e),
+            // Before the run: prompts, demos, the replay transcript.
+            Error::Run(RunFailure::Setup(RunError::Llm(_))) => 2,
             Error::Run(RunFailure::Setup(RunError::Artifact(
                 ArtifactError::NotARun { .. } | ArtifactError::NothingToResume { .. },
             ))) => 2,

@@ -281,3 +281,51 @@ fn ctrl_c_stops_after_the_rollouts_in_flight() {
         serde_json::from_str(read(&dir.join("events.jsonl")).lines().last().unwrap()).unwrap();
     assert_eq!(last["event"]["type"], "run_finished");
 }
+
+#[test]
+fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
+    let out = tempfile::tempdir().unwrap();
+    assert_runs(
+        crto()
+            .args(["run", &workflow("button-press-crto"), "--headless"])
+            .args([
+                "--set",
+                "llm.provider=scripted",
+                "--set",
+                "lqr.iterations=3",
+            ])
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let dir = run_dir(out.path());
+    assert_run_dir_parses(&dir);
+    // The LLM phase: H = 20 steps through the text protocol, in memory and
+    // in llm.jsonl, before the first iteration.
+    let llm: Vec<Value> = read(&dir.join("llm.jsonl"))
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(llm.len(), 20);
+    assert!(
+        llm.iter()
+            .all(|r| r["provider"] == "scripted" && r["parse"]["result"] == "ok")
+    );
+    let memory = read(&dir.join("memory.jsonl"));
+    assert_eq!(
+        memory
+            .lines()
+            .filter(|l| l.contains("\"phase\":\"llm\""))
+            .count(),
+        20
+    );
+    // prior_ratio 1: every first-iteration rollout replays the expert's 20
+    // steps, so the first batch already succeeds.
+    let rows = crto::runner::run::read_iterations(&dir);
+    assert_eq!(rows.len(), 3);
+    assert!(
+        rows[0].success_rate >= 0.9,
+        "iteration 1: {}",
+        rows[0].success_rate
+    );
+    assert!(rows.iter().all(|m| m.success_rate >= 0.8), "{rows:?}");
+}

@@ -986,6 +986,24 @@ fn every_shipped_workflow_checks() {
         for scene in ["button_press", "drawer_close", "window_close"] {
             j.create_file(format!("scenes/{scene}.xml"), "").unwrap();
         }
+        // The prompt files the LLM workflows name.
+        let prompts = Path::new(env!("CARGO_MANIFEST_DIR")).join("prompts");
+        for dir in std::fs::read_dir(&prompts).unwrap() {
+            let dir = dir.unwrap().path();
+            let rel = dir.strip_prefix(&prompts).unwrap();
+            j.create_dir(Path::new("prompts").join(rel)).unwrap();
+            for file in std::fs::read_dir(&dir).unwrap() {
+                let file = file.unwrap().path();
+                let text = std::fs::read_to_string(&file).unwrap();
+                j.create_file(
+                    Path::new("prompts")
+                        .join(rel)
+                        .join(file.file_name().unwrap()),
+                    &text,
+                )
+                .unwrap();
+            }
+        }
         let mut names: Vec<String> = std::fs::read_dir(shipped_dir())
             .unwrap()
             .map(|e| e.unwrap().file_name().into_string().unwrap())

@@ -19,7 +19,7 @@ use super::prompt::state_message;
 use crate::sim::{Action, Env, Model, TaskKind, expert_action};
 
 /// Steps per shipped demonstration.
-pub const DEMO_STEPS: usize = 25;
+pub const DEMO_STEPS: usize = 20;
 /// Standard deviation of the Gaussian noise added to the expert's action.
 pub const DEMO_NOISE: f64 = 0.3;
 /// Seed of both the episode and the noise.

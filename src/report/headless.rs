@@ -6,7 +6,7 @@ use std::io::Write;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::runner::{EventSink, IterationMetrics, RunEvent, RunEventKind, RunSummary};
+use crate::runner::{EventSink, IterationMetrics, ParseResult, RunEvent, RunEventKind, RunSummary};
 
 pub struct Headless<W: Write, J: Write> {
     /// Human lines (stderr in the CLI).
@@ -110,7 +110,7 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 samples,
                 run_dir,
                 resumed_after,
-                ..
+                horizon,
             } => {
                 self.planned_iterations = *iterations;
                 if let Some(bar) = &self.bar {
@@ -123,8 +123,13 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 let resumed = resumed_after
                     .map(|k| format!(", resumed after iteration {k}"))
                     .unwrap_or_default();
+                let plan = if *iterations == 0 {
+                    format!("{horizon} LLM steps")
+                } else {
+                    format!("{iterations} iterations x {samples} rollouts")
+                };
                 self.say(&format!(
-                    "crto: {name} ({method} on {task}, seed {seed}, {iterations} iterations x {samples} rollouts{resumed}) -> {run_dir}"
+                    "crto: {name} ({method} on {task}, seed {seed}, {plan}{resumed}) -> {run_dir}"
                 ));
             }
             RunEventKind::RolloutFinished { .. } => {
@@ -150,7 +155,34 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 let line = summary_line(summary);
                 self.say(&line);
             }
-            RunEventKind::StepTaken { .. } | RunEventKind::LlmReplied { .. } => {}
+            RunEventKind::LlmReplied {
+                step,
+                attempt,
+                reply,
+                parse,
+                latency_s,
+                prompt_tokens,
+                cached_tokens,
+                completion_tokens,
+                ..
+            } => {
+                let parse = match parse {
+                    ParseResult::Ok => "ok".to_owned(),
+                    ParseResult::Clipped { count } => format!("clipped {count}"),
+                    ParseResult::Repaired => "repaired".to_owned(),
+                    ParseResult::Rejected => "rejected".to_owned(),
+                    ParseResult::Fallback => "fallback".to_owned(),
+                };
+                let reply: String = reply
+                    .chars()
+                    .take(48)
+                    .collect::<String>()
+                    .replace('\n', " ");
+                self.say(&format!(
+                    "llm  step {step:>3} try {attempt}  {parse:<9} {latency_s:>5.1}s  tokens {prompt_tokens} ({cached_tokens} cached) + {completion_tokens}  {reply}"
+                ));
+            }
+            RunEventKind::StepTaken { .. } => {}
         }
     }
 }

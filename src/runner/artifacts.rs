@@ -6,6 +6,7 @@
 //!   workflow.toml        the fully resolved workflow
 //!   events.jsonl         every RunEvent, one JSON object a line
 //!   memory.jsonl         every transition (x, u, x', feedback)
+//!   llm.jsonl            every LLM request's digest, reply, parse result, latency, tokens
 //!   iterations.csv       one row of IterationMetrics per iteration (reproducible)
 //!   timings.csv          the wall time of each iteration, split
 //!   controller.json      the latest controller
@@ -87,6 +88,7 @@ pub struct RunDir {
     root: PathBuf,
     events: LineFile,
     memory: LineFile,
+    llm: LineFile,
     iterations: LineFile,
     timings: LineFile,
 }
@@ -94,6 +96,7 @@ pub struct RunDir {
 pub const WORKFLOW_FILE: &str = "workflow.toml";
 pub const EVENTS_FILE: &str = "events.jsonl";
 pub const MEMORY_FILE: &str = "memory.jsonl";
+pub const LLM_FILE: &str = "llm.jsonl";
 pub const ITERATIONS_FILE: &str = "iterations.csv";
 pub const TIMINGS_FILE: &str = "timings.csv";
 pub const CONTROLLER_FILE: &str = "controller.json";
@@ -166,6 +169,7 @@ impl RunDir {
         Ok(RunDir {
             events: LineFile::open(root.join(EVENTS_FILE))?,
             memory: LineFile::open(root.join(MEMORY_FILE))?,
+            llm: LineFile::open(root.join(LLM_FILE))?,
             iterations: LineFile::open(root.join(ITERATIONS_FILE))?,
             timings: LineFile::open(root.join(TIMINGS_FILE))?,
             root,
@@ -184,6 +188,12 @@ impl RunDir {
     pub fn append_memory(&mut self, record: &impl Serialize) -> Result<(), ArtifactError> {
         let line = serde_json::to_string(record).expect("memory records serialise");
         self.memory.append(&line)
+    }
+
+    /// One LLM exchange attempt (`llm.jsonl`, the replay provider's input).
+    pub fn append_llm(&mut self, record: &impl Serialize) -> Result<(), ArtifactError> {
+        let line = serde_json::to_string(record).expect("LLM records serialise");
+        self.llm.append(&line)
     }
 
     pub fn append_iteration(&mut self, m: &IterationMetrics) -> Result<(), ArtifactError> {

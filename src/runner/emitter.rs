@@ -50,6 +50,10 @@ impl<'a> Emitter<'a> {
         Ok(self.dir.append_memory(record)?)
     }
 
+    pub fn llm_record(&mut self, record: &impl Serialize) -> Result<(), RunError> {
+        Ok(self.dir.append_llm(record)?)
+    }
+
     /// Saves the state after `iteration` and the latest controller.
     pub fn checkpoint(
         &mut self,

@@ -233,6 +233,8 @@ pub enum ParseResult {
     Ok,
     /// Parsed after a repair (stray text, missing bracket, ...).
     Repaired,
+    /// Unreadable: a corrective turn follows.
+    Rejected,
     /// Unreadable: the fallback action was used.
     Fallback,
     /// Parsed, with `count` components clipped to the action bounds.

@@ -6,10 +6,11 @@
 
 use super::RunError;
 use super::emitter::Emitter;
-use super::events::{Phase, RunEventKind};
+use super::events::{ParseResult, Phase, RunEventKind};
 use super::lgc_phase::{LgcPolicy, Transition};
 use super::rollout::{ACTION_DIM, Policy, Rollout, State, state_of};
 use crate::lgc::LinearGaussianController;
+use crate::llm::ParseResult as LlmParse;
 use crate::sim::{Action, Env, Feedback};
 
 /// Whatever chooses the LLM phase's actions: an LLM behind a provider, or a
@@ -103,18 +104,39 @@ impl Policy for ReplayThen<'_> {
     }
 }
 
-/// The scripted expert as an agent (the `scripted` provider without the
-/// text protocol).
-pub struct ExpertAgent(pub crate::sim::TaskKind);
+/// An LLM (or the scripted expert, or a replayed transcript) through the
+/// text protocol: each attempt goes to `llm.jsonl` and out as an event.
+pub struct LlmAgent(pub crate::llm::LlmSession);
 
-impl StepAgent for ExpertAgent {
+impl StepAgent for LlmAgent {
     fn act(
         &mut self,
-        _t: usize,
+        t: usize,
         feedback: &Feedback,
-        _emitter: &mut Emitter,
+        emitter: &mut Emitter,
     ) -> Result<Action, RunError> {
-        Ok(crate::sim::expert_action(self.0, feedback))
+        let outcome = self.0.step(t, feedback)?;
+        for record in &outcome.records {
+            emitter.llm_record(record)?;
+            emitter.emit(RunEventKind::LlmReplied {
+                step: record.step + 1,
+                attempt: record.attempt as usize + 1,
+                sent: record.sent.clone(),
+                reply: record.reply.clone(),
+                parse: match &record.parse {
+                    LlmParse::Ok => ParseResult::Ok,
+                    LlmParse::Clipped { count } => ParseResult::Clipped { count: *count },
+                    LlmParse::Repaired { .. } => ParseResult::Repaired,
+                    LlmParse::Rejected { .. } => ParseResult::Rejected,
+                    LlmParse::Fallback { .. } => ParseResult::Fallback,
+                },
+                latency_s: record.latency_s,
+                prompt_tokens: record.prompt_tokens.unwrap_or(0),
+                cached_tokens: record.cached_tokens.unwrap_or(0),
+                completion_tokens: record.completion_tokens.unwrap_or(0),
+            })?;
+        }
+        Ok(outcome.action)
     }
 }
 

@@ -32,4 +32,6 @@ pub enum RunError {
     Lgc(#[from] crate::lgc::LgcError),
     #[error(transparent)]
     Artifact(#[from] ArtifactError),
+    #[error("the LLM phase failed: {0}")]
+    Llm(#[from] crate::llm::LlmError),
 }

@@ -11,13 +11,13 @@ use super::artifacts::{self, RunDir, SUMMARY_FILE};
 use super::emitter::Emitter;
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
 use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, batch_stats, run_loop};
-use super::llm_phase::{ExpertAgent, StepAgent, run_llm_phase, transitions};
+use super::llm_phase::{LlmAgent, StepAgent, run_llm_phase, transitions};
 use super::plan::{cost_weights, initial_controller, lgc_config, task_spec};
 use super::rollout::{Sampler, state_of};
 use super::task_cost::task_cost;
 use crate::lgc::Lgc;
 use crate::sim::{Model, TaskSpec};
-use crate::workflow::{Method, Provider, Workflow};
+use crate::workflow::{Method, Workflow};
 
 /// How to run, beside the workflow itself.
 #[derive(Debug, Clone, Default)]
@@ -202,21 +202,11 @@ pub fn run_workflow(
     }
 }
 
-/// The agent of the LLM phase for the workflow's provider.
+/// The agent of the LLM phase: the workflow's provider behind the text
+/// protocol (prompts, demos, memory, repairs).
 fn agent_for(wf: &Workflow, spec: &TaskSpec) -> Result<Box<dyn StepAgent>, RunFailure> {
-    match (wf.llm.provider, spec.kind) {
-        (Provider::Scripted, Some(kind)) => Ok(Box::new(ExpertAgent(kind))),
-        (Provider::Scripted, None) => Err(UnsupportedMethod(
-            "the scripted provider needs a shipped task (its expert); a custom task needs an LLM",
-        )
-        .into()),
-        (Provider::Openai, _) => {
-            Err(UnsupportedMethod("llm.provider = \"openai\" is not available yet").into())
-        }
-        (Provider::Replay, _) => {
-            Err(UnsupportedMethod("llm.provider = \"replay\" is not available yet").into())
-        }
-    }
+    let session = crate::llm::session(&wf.llm, &wf.prompts, spec).map_err(RunError::from)?;
+    Ok(Box::new(LlmAgent(session)))
 }
 
 /// Why a run did not produce a summary of a finished run.

@@ -465,6 +465,7 @@ impl UiState {
         let (parse, style) = match x.parse {
             ParseResult::Ok => ("ok".to_owned(), t.good()),
             ParseResult::Repaired => ("repaired".to_owned(), t.warn()),
+            ParseResult::Rejected => ("rejected".to_owned(), t.warn()),
             ParseResult::Fallback => ("fallback".to_owned(), t.bad()),
             ParseResult::Clipped { count } => (format!("clipped {count}"), t.warn()),
         };
