@@ -139,7 +139,10 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 }
             }
             RunEventKind::IterationFinished(m) => {
-                let line = iteration_line(m, self.planned_iterations);
+                let mut line = iteration_line(m, self.planned_iterations);
+                if let Some(why) = &m.skipped {
+                    line.push_str(&format!("\n  warning: iteration {}: {why}", m.iteration));
+                }
                 if let Some(bar) = &self.bar {
                     bar.set_message(format!(
                         "success {:.2} goalDist {:.4}",

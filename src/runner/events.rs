@@ -74,6 +74,10 @@ pub struct IterationMetrics {
     pub simulate_s: f64,
     pub fit_s: f64,
     pub optimize_s: f64,
+    /// Why the optimiser kept the previous controller this iteration (a
+    /// numerical failure of the update); the next iteration samples again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skipped: Option<String>,
 }
 
 impl IterationMetrics {
@@ -139,6 +143,7 @@ impl IterationMetrics {
             simulate_s: t(1),
             fit_s: t(2),
             optimize_s: t(3),
+            skipped: None,
         })
     }
 }

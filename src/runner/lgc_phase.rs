@@ -18,7 +18,7 @@ use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase, RunEventKind};
 use super::llm_phase::ReplayThen;
 use super::rollout::{ACTION_DIM, Policy, Rollout, Sampler, State, noise_seed, state_of};
-use crate::lgc::{Cost, CostSum, Lgc, LinearGaussianController, SampleSet, Trajectory};
+use crate::lgc::{Cost, CostSum, Lgc, LgcError, LinearGaussianController, SampleSet, Trajectory};
 use crate::sim::Action;
 
 /// A linear-Gaussian controller as a rollout policy.
@@ -179,17 +179,20 @@ pub enum LoopEnd {
     Interrupted,
 }
 
-/// Runs iterations `lgc.iteration() + 1 ..= iterations`.
+/// Runs iterations `first ..= iterations` (1-based; `first` is 1, or the
+/// iteration after a resumed run's checkpoint).
+#[allow(clippy::too_many_arguments)]
 pub fn run_loop(
     config: &LoopConfig,
     sampler: &Sampler,
     lgc: &mut Lgc,
+    first: usize,
     emitter: &mut Emitter,
     control: &Control,
     on_iteration: &mut dyn FnMut(&IterationMetrics),
 ) -> Result<LoopEnd, RunError> {
     let cost = &config.cost;
-    for iteration in lgc.iteration() + 1..=config.iterations {
+    for iteration in first..=config.iterations {
         if control.checkpoint() {
             return Ok(LoopEnd::Interrupted);
         }
@@ -220,23 +223,54 @@ pub fn run_loop(
         let samples = sample_set(&rollouts)?;
         let costs = trajectory_costs(cost, &samples);
         record_batch(emitter, Phase::Lqr, Some(iteration), &rollouts, &costs)?;
-        let report = lgc.iterate(&samples)?;
         let stats = batch_stats(&rollouts);
-        let timings = report.timings;
-        let metrics = IterationMetrics {
-            iteration,
-            mean_final_reach_dist: stats.mean_final_reach_dist,
-            mean_final_goal_dist: stats.mean_final_goal_dist,
-            success_rate: stats.success_rate,
-            sample_cost: report.sample_cost,
-            expected_cost: report.expected_cost,
-            eta: report.eta,
-            kl: report.kl,
-            kl_target: report.kl_target,
-            step_mult: report.step_mult,
-            simulate_s,
-            fit_s: (timings.gmm + timings.dynamics).as_secs_f64(),
-            optimize_s: (timings.cost + timings.eta_search).as_secs_f64(),
+        let clock = Instant::now();
+        let metrics = match lgc.iterate(&samples) {
+            Ok(report) => {
+                let timings = report.timings;
+                IterationMetrics {
+                    iteration,
+                    mean_final_reach_dist: stats.mean_final_reach_dist,
+                    mean_final_goal_dist: stats.mean_final_goal_dist,
+                    success_rate: stats.success_rate,
+                    sample_cost: report.sample_cost,
+                    expected_cost: report.expected_cost,
+                    eta: report.eta,
+                    kl: report.kl,
+                    kl_target: report.kl_target,
+                    step_mult: report.step_mult,
+                    simulate_s,
+                    fit_s: (timings.gmm + timings.dynamics).as_secs_f64(),
+                    optimize_s: (timings.cost + timings.eta_search).as_secs_f64(),
+                    skipped: None,
+                }
+            }
+            // Numerical trouble in the update is expected with poor data
+            // (e.g. identical replayed LLM steps): `iterate` leaves the
+            // optimiser as it was, so keep the controller and sample again.
+            Err(
+                e @ (LgcError::EtaLimit { .. }
+                | LgcError::NotPositiveDefinite { .. }
+                | LgcError::NonFiniteDynamics { .. }),
+            ) => IterationMetrics {
+                iteration,
+                mean_final_reach_dist: stats.mean_final_reach_dist,
+                mean_final_goal_dist: stats.mean_final_goal_dist,
+                success_rate: stats.success_rate,
+                sample_cost: costs.iter().sum::<f64>() / costs.len().max(1) as f64,
+                expected_cost: f64::NAN,
+                eta: f64::NAN,
+                kl: f64::NAN,
+                kl_target: f64::NAN,
+                step_mult: lgc.step_mult(),
+                simulate_s,
+                fit_s: clock.elapsed().as_secs_f64(),
+                optimize_s: 0.0,
+                skipped: Some(format!(
+                    "the update failed and the controller was kept: {e}"
+                )),
+            },
+            Err(e) => return Err(e.into()),
         };
         emitter.checkpoint(
             iteration,

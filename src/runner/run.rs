@@ -168,6 +168,7 @@ pub fn run_workflow(
             &config,
             &sampler,
             &mut lgc,
+            resumed_after.unwrap_or(0) + 1,
             &mut emitter,
             control,
             &mut |m| tracker.see(m),

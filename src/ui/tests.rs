@@ -100,6 +100,7 @@ fn metrics(i: usize) -> IterationMetrics {
         simulate_s: 0.08,
         fit_s: 0.25,
         optimize_s: 0.07,
+        skipped: None,
     }
 }
 
