@@ -8,6 +8,8 @@
 #   scripts/llm-server.sh start [PORT]   # installs if needed; waits for /health
 #   scripts/llm-server.sh stop [PORT]
 #   scripts/llm-server.sh status [PORT]
+#   scripts/llm-server.sh with CMD...    # CMD with a server on 8080: started
+#                                        # (and stopped after) if none answers
 #
 # PORT defaults to 8080, the base_url of the shipped workflows.
 set -euo pipefail
@@ -83,7 +85,20 @@ stop() {
   fi
 }
 
+with_server() {
+  local started=0
+  if ! healthy; then
+    start
+    started=1
+  fi
+  local status=0
+  "$@" || status=$?
+  if [ "$started" = 1 ]; then stop; fi
+  return "$status"
+}
+
 case "$cmd" in
+  with) shift; port=8080; pidfile="$VENV/llama-server-$port.pid"; logfile="$VENV/llama-server-$port.log"; with_server "$@" ;;
   install) install ;;
   start) start ;;
   stop) stop ;;
