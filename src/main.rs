@@ -1,5 +1,6 @@
 //! The `crto` binary: parse arguments, run, turn errors into exit codes.
 
+use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -8,11 +9,13 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             let code = error.exit_code();
-            if code == 0 {
-                println!("{}", error.render());
+            // Help and version go to stdout; a closed pipe (`crto --help |
+            // head`) is not an error worth a panic.
+            let _ = if code == 0 {
+                writeln!(stdout, "{}", error.render())
             } else {
-                eprintln!("{}", error.render());
-            }
+                writeln!(std::io::stderr(), "{}", error.render())
+            };
             ExitCode::from(code as u8)
         }
     }
