@@ -12,6 +12,7 @@ pub mod app;
 pub mod live;
 pub mod render;
 pub mod state;
+mod table;
 pub mod tail;
 pub mod terminal;
 pub mod theme;

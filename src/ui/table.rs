@@ -1,0 +1,200 @@
+//! The iteration table: one row per iteration, its columns fitted to the
+//! width (cost, success rate, goalDist, eta, KL, step multiplier, time split).
+
+use ratatui::buffer::Buffer;
+use ratatui::layout::{Constraint, Rect};
+use ratatui::text::Span;
+use ratatui::widgets::{Cell, Paragraph, Row, Table, Widget};
+
+use super::render::block;
+use super::state::{Focus, UiState};
+
+impl UiState {
+    /// The richest set of columns that fits `width`: narrow tables round
+    /// the time split, then drop goalDist (it has a chart), then keep only
+    /// the essentials.
+    pub(super) fn table_columns(width: u16) -> Vec<Column> {
+        use Column::*;
+        let sets = [
+            vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 2 },
+            ],
+            vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            vec![It, Cost, Success, Eta, Kl, Step, Times { digits: 1 }],
+            vec![It, Cost, Success, Kl],
+        ];
+        let fits = |set: &Vec<Column>| Column::row_width(set) <= width;
+        sets.iter()
+            .find(|set| fits(set))
+            .unwrap_or(&sets[3])
+            .clone()
+    }
+
+    pub(super) fn render_table(&self, area: Rect, buf: &mut Buffer) {
+        let t = &self.theme;
+        let focused = self.focus == Focus::Iterations;
+        let title = format!(
+            " Iterations {}/{} ",
+            self.iterations.last().map_or(0, |m| m.iteration),
+            self.iterations_planned
+        );
+        let block = block(Span::styled(title, t.title()), t.border(focused));
+        let inner = block.inner(area);
+        let columns = Self::table_columns(inner.width);
+        let visible = inner.height.saturating_sub(1) as usize;
+        let len = self.iterations.len();
+        let end = self.table_selected.map_or(len, |i| i + 1).min(len);
+        let start = end.saturating_sub(visible);
+        let rows = self.iterations[start..end]
+            .iter()
+            .enumerate()
+            .map(|(k, m)| {
+                let cells = columns.iter().map(|c| {
+                    let cell = Cell::from(c.value(m));
+                    match c {
+                        Column::Success if m.success_rate >= 0.9 => cell.style(t.good()),
+                        _ => cell,
+                    }
+                });
+                let row = Row::new(cells);
+                if self.table_selected == Some(start + k) {
+                    row.style(t.selected())
+                } else {
+                    row
+                }
+            });
+        let header = Row::new(columns.iter().map(|c| c.header())).style(t.label());
+        Table::new(rows, columns.iter().map(|c| Constraint::Length(c.width())))
+            .header(header)
+            .column_spacing(1)
+            .block(block)
+            .render(area, buf);
+        if len == 0 {
+            let empty = Rect {
+                y: inner.y + 1,
+                height: inner.height.saturating_sub(1),
+                ..inner
+            };
+            Paragraph::new(Span::styled("no iteration yet", t.label())).render(empty, buf);
+        }
+    }
+}
+
+/// A column of the iteration table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Column {
+    It,
+    Cost,
+    Success,
+    GoalDist,
+    Eta,
+    Kl,
+    Step,
+    Times { digits: usize },
+}
+
+impl Column {
+    fn header(self) -> &'static str {
+        match self {
+            Column::It => " it",
+            Column::Cost => "   cost",
+            Column::Success => "succ",
+            Column::GoalDist => "goalDist",
+            Column::Eta => "   eta",
+            Column::Kl => "KL/target",
+            Column::Step => "step",
+            Column::Times { digits: 1 } => "sim/fit/opt",
+            Column::Times { .. } => "sim/fit/opt s",
+        }
+    }
+
+    fn width(self) -> u16 {
+        match self {
+            Column::It => 3,
+            Column::Cost => 7,
+            Column::Success => 4,
+            Column::GoalDist => 8,
+            Column::Eta => 6,
+            Column::Kl => 9,
+            Column::Step => 4,
+            Column::Times { digits } => 3 * digits as u16 + 8,
+        }
+    }
+
+    fn value(self, m: &crate::runner::IterationMetrics) -> String {
+        let fit = |v: f64, decimals: usize, width: usize| {
+            let s = format!("{v:>width$.decimals$}");
+            if s.len() > width {
+                format!("{v:>width$.0}")
+            } else {
+                s
+            }
+        };
+        match self {
+            Column::It => format!("{:>3}", m.iteration),
+            Column::Cost => fit(m.sample_cost, 1, 7),
+            Column::Success => format!("{:>4.2}", m.success_rate),
+            Column::GoalDist => format!("{:>8.4}", m.mean_final_goal_dist),
+            Column::Eta => format!("{:>6.1e}", m.eta),
+            Column::Kl => format!("{:>9}", format!("{:.1}/{:.1}", m.kl, m.kl_target)),
+            Column::Step => fit(m.step_mult, 2, 4),
+            Column::Times { digits } => format!(
+                "{:.d$}/{:.d$}/{:.d$}",
+                m.simulate_s,
+                m.fit_s,
+                m.optimize_s,
+                d = digits
+            ),
+        }
+    }
+
+    fn row_width(columns: &[Column]) -> u16 {
+        columns.iter().map(|c| c.width()).sum::<u16>() + columns.len() as u16 - 1
+    }
+
+    /// The lower row's split: the table as wide as the columns that suit
+    /// the screen (the medium set from 100 columns up, the full from 120).
+    pub(super) fn table_width(screen: u16) -> u16 {
+        use Column::*;
+        let set = match screen {
+            120.. => vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 2 },
+            ],
+            100.. => vec![
+                It,
+                Cost,
+                Success,
+                GoalDist,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            _ => vec![It, Cost, Success, Eta, Kl, Step, Times { digits: 1 }],
+        };
+        Column::row_width(&set) + 2
+    }
+}
