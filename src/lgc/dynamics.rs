@@ -252,17 +252,7 @@ impl InitialState {
 mod tests {
     use super::*;
     use crate::lgc::sample::Trajectory;
-
-    /// A deterministic pseudo-random stream in [-1, 1) for test data.
-    fn stream(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        }
-    }
+    use crate::lgc::testing::stream;
 
     #[test]
     fn regression_recovers_a_and_b_from_noiseless_linear_data() {

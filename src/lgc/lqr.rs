@@ -368,17 +368,8 @@ pub fn eta_search(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lgc::testing::stream;
     use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x2};
-
-    fn stream(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        }
-    }
 
     const NX: usize = 3;
     const NU: usize = 2;

@@ -44,6 +44,9 @@ pub mod optimizer;
 pub mod prior;
 pub mod sample;
 
+#[cfg(test)]
+mod testing;
+
 pub use controller::{LinearGaussianController, LqrInitConfig, PdInitConfig};
 pub use cost::{
     ActionCost, Cost, CostSum, CostTerm, Curvature, DistanceCost, QuadraticCostModel, Ramp,

@@ -6,7 +6,7 @@ use std::io::Write;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::runner::{EventSink, IterationMetrics, ParseResult, RunEvent, RunEventKind, RunSummary};
+use crate::runner::{EventSink, IterationMetrics, RunEvent, RunEventKind, RunSummary};
 
 pub struct Headless<W: Write, J: Write> {
     /// Human lines (stderr in the CLI).
@@ -75,7 +75,7 @@ pub fn iteration_line(m: &IterationMetrics, planned: usize) -> String {
 pub fn summary_line(s: &RunSummary) -> String {
     let rate = |r: Option<f64>| r.map_or("-".to_owned(), |r| format!("{r:.2}"));
     let dist = |d: Option<f64>| d.map_or("-".to_owned(), |d| format!("{d:.4}"));
-    let mut line = format!(
+    let line = format!(
         "{}: {} after {}/{} iterations in {:.1}s; success rate {} (best {}), goalDist {}, reachDist {}; run directory {}",
         s.name,
         s.outcome.label(),
@@ -88,9 +88,7 @@ pub fn summary_line(s: &RunSummary) -> String {
         dist(s.final_reach_dist),
         s.run_dir,
     );
-    if let crate::runner::RunOutcome::Failed { message } = &s.outcome {
-        line.push_str(&format!("\nerror: {message}"));
-    }
+    // A failed run's error follows as crto's own error line.
     line
 }
 
@@ -169,13 +167,7 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 completion_tokens,
                 ..
             } => {
-                let parse = match parse {
-                    ParseResult::Ok => "ok".to_owned(),
-                    ParseResult::Clipped { count } => format!("clipped {count}"),
-                    ParseResult::Repaired => "repaired".to_owned(),
-                    ParseResult::Rejected => "rejected".to_owned(),
-                    ParseResult::Fallback => "fallback".to_owned(),
-                };
+                let parse = parse.label();
                 let reply: String = reply
                     .chars()
                     .take(48)

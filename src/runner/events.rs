@@ -246,6 +246,19 @@ pub enum ParseResult {
     Clipped { count: usize },
 }
 
+impl ParseResult {
+    /// The word the reporters show: ok, clipped N, repaired, rejected, fallback.
+    pub fn label(&self) -> String {
+        match self {
+            ParseResult::Ok => "ok".to_owned(),
+            ParseResult::Clipped { count } => format!("clipped {count}"),
+            ParseResult::Repaired => "repaired".to_owned(),
+            ParseResult::Rejected => "rejected".to_owned(),
+            ParseResult::Fallback => "fallback".to_owned(),
+        }
+    }
+}
+
 /// Where events go besides the run directory.
 pub trait EventSink {
     fn emit(&mut self, event: &RunEvent);

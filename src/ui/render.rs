@@ -376,12 +376,11 @@ impl UiState {
 
     fn exchange_lines(&self, index: usize, x: &LlmExchange, width: usize) -> Vec<Line<'static>> {
         let t = &self.theme;
-        let (parse, style) = match x.parse {
-            ParseResult::Ok => ("ok".to_owned(), t.good()),
-            ParseResult::Repaired => ("repaired".to_owned(), t.warn()),
-            ParseResult::Rejected => ("rejected".to_owned(), t.warn()),
-            ParseResult::Fallback => ("fallback".to_owned(), t.bad()),
-            ParseResult::Clipped { count } => (format!("clipped {count}"), t.warn()),
+        let parse = x.parse.label();
+        let style = match x.parse {
+            ParseResult::Ok => t.good(),
+            ParseResult::Fallback => t.bad(),
+            ParseResult::Repaired | ParseResult::Rejected | ParseResult::Clipped { .. } => t.warn(),
         };
         let head_style = if self.llm_selected == Some(index) {
             t.selected()
