@@ -444,3 +444,166 @@ fn the_api_key_is_sent_as_bearer_and_never_shown() {
     OpenAiClient::from_llm(&llm).unwrap().chat(&msgs()).unwrap();
     assert_eq!(authorization(&server.requests()[0]), None);
 }
+
+#[test]
+fn a_prompt_past_the_context_window_says_to_shorten_the_memory() {
+    // llama.cpp's answer when the conversation outgrows `-c`.
+    let server = Server::start(vec![status(
+        400,
+        "{\"error\":{\"code\":400,\"message\":\"request (8252 tokens) exceeds the available \
+         context size (8192 tokens), try increasing it\",\"type\":\"exceed_context_size_error\",\
+         \"n_prompt_tokens\":8252,\"n_ctx\":8192}}",
+    )]);
+    let err = client(&server.base_url(), 3)
+        .chat(&msgs())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("HTTP 400"), "{err}");
+    assert!(err.contains("set llm.memory = \"last:N\""), "{err}");
+    assert_eq!(server.requests().len(), 1);
+}
+
+// ---------------------------------------------------------------------------
+// Whole runs: `crto run` of a CRTO workflow whose LLM is the canned server.
+// Whatever the server does, the run directory stays valid: every line of
+// its JSONL files parses and summary.json says how the run ended.
+
+/// Runs button-press CRTO (3 LLM steps, 1 iteration) against `base_url`;
+/// returns the exit code, stderr and the run directory.
+fn run_against(base_url: &str, extra: &[&str]) -> (i32, String, tempfile::TempDir) {
+    let out = tempfile::tempdir().unwrap();
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_crto"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["run", "workflows/button-press-crto.toml", "--headless"])
+        .args(["--set", &format!("llm.base_url=\"{base_url}\"")])
+        .args(["--set", "llm.steps=3", "--set", "lqr.iterations=1"])
+        .args(["--set", "llm.timeout_s=2", "--set", "llm.retries=1"]);
+    for set in extra {
+        cmd.args(["--set", set]);
+    }
+    let output = cmd.arg("--out").arg(out.path()).output().unwrap();
+    (
+        output.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+        out,
+    )
+}
+
+/// The one run directory under `out`, after checking that its JSONL files
+/// parse line by line; returns it with its summary.
+fn valid_run_dir(out: &std::path::Path) -> (std::path::PathBuf, serde_json::Value) {
+    let runs: Vec<_> = std::fs::read_dir(out.join("button-press-crto"))
+        .unwrap()
+        .map(|d| d.unwrap().path())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    let dir = runs[0].clone();
+    for file in ["events.jsonl", "memory.jsonl", "llm.jsonl"] {
+        let text = std::fs::read_to_string(dir.join(file)).unwrap();
+        for line in text.lines() {
+            serde_json::from_str::<serde_json::Value>(line)
+                .unwrap_or_else(|e| panic!("{file}: {e}: {line:.80}"));
+        }
+    }
+    let summary =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    (dir, summary)
+}
+
+fn llm_records(dir: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("llm.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_run_whose_llm_server_is_down_fails_clearly_and_keeps_a_valid_run_directory() {
+    // A port nothing listens on.
+    let port = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let (code, stderr, out) = run_against(&format!("http://127.0.0.1:{port}/v1"), &[]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("the LLM phase failed"), "{stderr}");
+    assert!(stderr.contains(&format!("127.0.0.1:{port}")), "{stderr}");
+    let (_, summary) = valid_run_dir(out.path());
+    assert_eq!(summary["outcome"], "failed");
+    assert!(
+        summary["message"]
+            .as_str()
+            .unwrap()
+            .contains("failed after 2 attempt(s)"),
+        "{summary}"
+    );
+    assert_eq!(summary["iterations_completed"], 0);
+}
+
+#[test]
+fn a_run_rides_out_a_500_and_a_429_and_completes() {
+    let server = Server::start(vec![
+        status(500, "{\"error\":\"overloaded\"}"),
+        ok("action = [0.1, 0.0, 0.0, -1.0]"),
+        Canned {
+            headers: vec![("retry-after", "1".into())],
+            ..status(429, "{\"error\":\"slow down\"}")
+        },
+        ok("action = [0.1, 0.0, 0.0, -1.0]"),
+    ]);
+    let started = Instant::now();
+    let (code, stderr, out) = run_against(&server.base_url(), &[]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(started.elapsed() >= Duration::from_secs(1), "Retry-After");
+    // Two failed attempts and three steps: five requests.
+    assert_eq!(server.requests().len(), 5);
+    let (dir, summary) = valid_run_dir(out.path());
+    assert_eq!(summary["outcome"], "completed");
+    assert_eq!(summary["iterations_completed"], 1);
+    let records = llm_records(&dir);
+    assert_eq!(records.len(), 3, "one record per step: {records:?}");
+    assert!(records.iter().all(|r| r["parse"]["result"] == "ok"));
+}
+
+#[test]
+fn a_run_whose_llm_answers_garbage_falls_back_and_completes() {
+    // Valid HTTP and JSON, no action: every step is repaired up to
+    // llm.repairs times, then takes the fallback action.
+    let server = Server::start(vec![ok("I am not sure what to do here.")]);
+    let (code, stderr, out) = run_against(&server.base_url(), &["llm.repairs=1"]);
+    assert_eq!(code, 0, "{stderr}");
+    let (dir, summary) = valid_run_dir(out.path());
+    assert_eq!(summary["outcome"], "completed");
+    let records = llm_records(&dir);
+    let results: Vec<&str> = records
+        .iter()
+        .map(|r| r["parse"]["result"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        results,
+        [
+            "rejected", "fallback", "rejected", "fallback", "rejected", "fallback"
+        ],
+        "{records:?}"
+    );
+    assert_eq!(server.requests().len(), 6);
+}
+
+#[test]
+fn a_run_whose_llm_sends_invalid_json_fails_and_keeps_what_it_did() {
+    // Step 1 is answered, then the body is not JSON: not retried, the run
+    // fails in the LLM phase and step 1 stays on record.
+    let server = Server::start(vec![
+        ok("action = [0.1, 0.0, 0.0, -1.0]"),
+        status(200, "{\"choices\": [tru"),
+    ]);
+    let (code, stderr, out) = run_against(&server.base_url(), &[]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("unusable reply"), "{stderr}");
+    let (dir, summary) = valid_run_dir(out.path());
+    assert_eq!(summary["outcome"], "failed");
+    assert_eq!(llm_records(&dir).len(), 1);
+    assert_eq!(server.requests().len(), 2);
+}

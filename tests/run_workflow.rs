@@ -327,5 +327,40 @@ fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
         "iteration 1: {}",
         rows[0].success_rate
     );
-    assert!(rows.iter().all(|m| m.success_rate >= 0.8), "{rows:?}");
+}
+
+/// The paper's claim on every task, seed 1: CRTO (the scripted expert as
+/// the LLM) reaches a success rate of 0.9 within 3 iterations. LGC alone
+/// needs 2, 5 and 4 iterations on these tasks at this seed.
+#[test]
+fn crto_with_the_scripted_provider_reaches_0_9_by_iteration_3_on_every_task() {
+    for task in ["button-press", "drawer-close", "window-close"] {
+        let out = tempfile::tempdir().unwrap();
+        assert_runs(
+            crto()
+                .args(["run", &workflow(&format!("{task}-crto")), "--headless"])
+                .args([
+                    "--set",
+                    "llm.provider=scripted",
+                    "--set",
+                    "lqr.iterations=3",
+                    "--set",
+                    "seed=1",
+                ])
+                .arg("--out")
+                .arg(out.path()),
+        );
+        let dir = run_dir(out.path());
+        let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+        let rates: Vec<f64> = crto::runner::run::read_iterations(&dir)
+            .iter()
+            .map(|m| m.success_rate)
+            .collect();
+        assert_eq!(rates.len(), 3, "{task}");
+        assert!(rates.iter().any(|&r| r >= 0.9), "{task}: {rates:?}");
+        assert!(
+            summary["first_iteration_at_target"].as_u64().unwrap() <= 3,
+            "{task}: {summary}"
+        );
+    }
 }

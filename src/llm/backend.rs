@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::LlmError;
 use super::exchange::ExchangeRecord;
 use super::prompt::{Message, action_message};
-use super::{LlmError, memory};
 use crate::sim::{Feedback, TaskKind, expert_action};
 
 /// What a backend knows about the call beyond the messages.
@@ -88,7 +88,10 @@ pub struct ReplayBackend {
 
 impl ReplayBackend {
     pub fn open(path: &Path) -> Result<ReplayBackend, LlmError> {
-        Ok(ReplayBackend::from_records(path, memory::read_jsonl(path)?))
+        Ok(ReplayBackend::from_records(
+            path,
+            super::read_records(path)?,
+        ))
     }
 
     /// `path` is only named in errors.

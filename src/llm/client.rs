@@ -311,6 +311,9 @@ impl OpenAiClient {
             let hint = match code {
                 401 | 403 => "check the API key in the environment variable llm.api_key_env names".to_owned(),
                 404 => "check llm.base_url (it ends before /chat/completions, e.g. http://127.0.0.1:8080/v1) and llm.model".to_owned(),
+                400 if context_exceeded(&text) => "the conversation no longer fits the model's context window: \
+                    set llm.memory = \"last:N\" (e.g. \"last:10\") so each prompt carries only the last N exchanges, \
+                    lower llm.steps, or serve the model with a longer context".to_owned(),
                 _ => "check the request options in [llm] against what the server accepts".to_owned(),
             };
             return Err(TryError::Fatal(LlmError::Status {
@@ -354,6 +357,19 @@ impl OpenAiClient {
             reason,
         }
     }
+}
+
+/// Whether a 400 says the prompt is longer than the model's context, in the
+/// words of llama.cpp (`exceed_context_size_error`), OpenAI
+/// (`context_length_exceeded`) or vLLM ("maximum context length").
+fn context_exceeded(body: &str) -> bool {
+    [
+        "exceed_context_size",
+        "context_length_exceeded",
+        "maximum context length",
+    ]
+    .iter()
+    .any(|needle| body.contains(needle))
 }
 
 fn excerpt(text: &str) -> String {

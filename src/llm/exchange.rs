@@ -10,10 +10,10 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use super::LlmError;
 use super::backend::{ChatBackend, ChatContext};
 use super::parse::{ParseIssue, ParseOutcome, parse_reply};
 use super::prompt::{Conversation, Message, feedback_message};
-use super::{LlmError, memory};
 use crate::sim::{Action, Feedback};
 
 /// The action applied when every attempt of a step was non-compliant.
@@ -181,9 +181,23 @@ impl LlmSession {
     }
 }
 
-/// Reads an `llm.jsonl`.
+/// Reads an `llm.jsonl`; blank lines are skipped, errors name the line.
 pub fn read_records(path: &Path) -> Result<Vec<ExchangeRecord>, LlmError> {
-    memory::read_jsonl(path)
+    let text = std::fs::read_to_string(path).map_err(|source| LlmError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty())
+        .map(|(i, line)| {
+            serde_json::from_str(line).map_err(|e| LlmError::Jsonl {
+                path: path.to_owned(),
+                line: i + 1,
+                message: e.to_string(),
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -408,10 +422,11 @@ mod tests {
         }
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("llm.jsonl");
-        let mut file = std::fs::File::create(&path).unwrap();
-        for r in &recorded {
-            memory::write_line(&mut file, r).unwrap();
-        }
+        let lines: Vec<String> = recorded
+            .iter()
+            .map(|r| serde_json::to_string(r).unwrap())
+            .collect();
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
         let mut replay = session(Box::new(ReplayBackend::open(&path).unwrap()), 1);
         let mut again = Vec::new();
         for (t, action) in actions.iter().enumerate() {

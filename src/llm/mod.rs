@@ -1,7 +1,9 @@
 //! The LLM phase's building blocks (the paper's LCCT, section IV.B):
 //! prompts and messages, the reply parser, the exchange with its repair
-//! loop, the chat backends (`openai`, `scripted`, `replay`) and the memory
-//! D_mem.
+//! loop and the chat backends (`openai`, `scripted`, `replay`). The memory
+//! D_mem is the runner's: every transition goes to the run's `memory.jsonl`
+//! and the optimiser's prior; `llm.memory` sets how much of the exchange
+//! the prompt carries (`Conversation`).
 //!
 //! Knows `sim`'s plain data (`Feedback`, `Action`, `TaskKind`) and the
 //! `[llm]`/`[prompts]` config types; knows nothing of the optimiser, the
@@ -13,7 +15,6 @@ mod client;
 pub mod demos;
 mod error;
 mod exchange;
-pub mod memory;
 pub mod parse;
 pub mod prompt;
 mod setup;
@@ -24,7 +25,6 @@ pub use error::LlmError;
 pub use exchange::{
     ExchangeRecord, LlmSession, ParseResult, StepOutcome, corrective_message, read_records,
 };
-pub use memory::{MemoryStore, Transition};
 pub use parse::{ParseIssue, ParseOutcome, parse_reply};
 pub use prompt::{Conversation, Message, PromptSections, Role, TaskFacts, render_system};
 pub use setup::{backend, session, shipped_prompts};

@@ -73,7 +73,6 @@ const _: () = {
     const fn send<T: Send>() {}
     send::<LlmSession>();
     send::<OpenAiClient>();
-    send::<super::memory::MemoryStore>();
 };
 
 #[cfg(test)]

@@ -62,11 +62,15 @@ pub struct IterationMetrics {
     /// Mean cost of the sampled rollouts (eq. 11 summed over the horizon).
     pub sample_cost: f64,
     /// The optimiser's Laplace estimate of the new controller's cost.
+    #[serde(deserialize_with = "null_as_nan")]
     pub expected_cost: f64,
     /// KL multiplier found by the eta search.
+    #[serde(deserialize_with = "null_as_nan")]
     pub eta: f64,
     /// KL between the new and the sampling controller, and its target.
+    #[serde(deserialize_with = "null_as_nan")]
     pub kl: f64,
+    #[serde(deserialize_with = "null_as_nan")]
     pub kl_target: f64,
     /// Step-size multiplier after adaptation.
     pub step_mult: f64,
@@ -207,6 +211,8 @@ pub enum RunEventKind {
         first_success_step: Option<usize>,
         final_reach_dist: f64,
         final_goal_dist: f64,
+        /// NaN (written as null) where there is none: the LLM phase's rollout.
+        #[serde(deserialize_with = "null_as_nan")]
         cost: f64,
     },
     IterationFinished(IterationMetrics),
@@ -259,6 +265,12 @@ impl ParseResult {
     }
 }
 
+/// JSON has no NaN: serde_json writes it as null, and this reads null back
+/// as NaN (for values that do not exist, such as a skipped iteration's KL).
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// Where events go besides the run directory.
 pub trait EventSink {
     fn emit(&mut self, event: &RunEvent);
@@ -278,5 +290,38 @@ pub struct CollectSink(pub Vec<RunEvent>);
 impl EventSink for CollectSink {
     fn emit(&mut self, event: &RunEvent) {
         self.0.push(event.clone());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_fields_are_written_as_null_and_read_back_as_nan() {
+        let event = RunEvent {
+            elapsed_s: 1.5,
+            event: RunEventKind::RolloutFinished {
+                phase: Phase::Llm,
+                iteration: None,
+                rollout: 0,
+                success: false,
+                first_success_step: None,
+                final_reach_dist: 0.1,
+                final_goal_dist: 0.2,
+                cost: f64::NAN,
+            },
+        };
+        let line = serde_json::to_string(&event).unwrap();
+        assert!(line.contains("\"cost\":null"), "{line}");
+        let back: RunEvent = serde_json::from_str(&line).unwrap();
+        let RunEventKind::RolloutFinished { cost, .. } = back.event else {
+            panic!("{back:?}");
+        };
+        assert!(cost.is_nan());
+        // A finite value is untouched.
+        let finite = line.replace("\"cost\":null", "\"cost\":-2.5");
+        let back: RunEvent = serde_json::from_str(&finite).unwrap();
+        assert!(matches!(back.event, RunEventKind::RolloutFinished { cost, .. } if cost == -2.5));
     }
 }

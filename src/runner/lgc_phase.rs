@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::RunError;
 use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase, RunEventKind};
-use super::llm_phase::ReplayThen;
+use super::llm_phase::{LlmPrefix, ReplayThen};
 use super::rollout::{ACTION_DIM, Policy, Rollout, Sampler, State, noise_seed, state_of};
 use crate::lgc::{Cost, CostSum, Lgc, LgcError, LinearGaussianController, SampleSet, Trajectory};
 use crate::sim::Action;
@@ -160,7 +160,7 @@ pub struct LoopConfig {
     pub cost: CostSum,
     /// CRTO: the LLM phase's actions, replayed at the start of this many of
     /// the first iteration's rollouts.
-    pub llm_prefix: Option<(Vec<Action>, usize)>,
+    pub llm_prefix: Option<LlmPrefix>,
 }
 
 /// Each sample's cost summed over the horizon.
@@ -201,12 +201,12 @@ pub fn run_loop(
             .map(|n| noise_seed(config.seed, iteration, n))
             .collect();
         let controller = LgcPolicy(lgc.controller());
-        let replay = config.llm_prefix.as_ref().map(|(actions, _)| ReplayThen {
-            actions,
+        let replay = config.llm_prefix.as_ref().map(|prefix| ReplayThen {
+            prefix,
             controller: lgc.controller(),
         });
         let replays = match (&config.llm_prefix, iteration) {
-            (Some((_, replays)), 1) => *replays,
+            (Some(prefix), 1) => prefix.replays,
             _ => 0,
         };
         let policies: Vec<&dyn Policy> = (0..config.samples)

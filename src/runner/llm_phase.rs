@@ -88,18 +88,51 @@ pub fn run_llm_phase(
     Ok(Some(rollout))
 }
 
+/// What CRTO's first iteration takes from the LLM phase.
+#[derive(Debug, Clone)]
+pub struct LlmPrefix {
+    /// The LLM's actions, replayed for the first `actions.len()` steps.
+    pub actions: Vec<Action>,
+    /// How many of the first iteration's rollouts replay them.
+    pub replays: usize,
+    /// The state the LLM left the arm in minus the start state.
+    pub offset: State,
+}
+
+impl LlmPrefix {
+    pub fn new(rollout: &Rollout, replays: usize) -> LlmPrefix {
+        let start = state_of(&rollout.feedback[0]);
+        let end = state_of(rollout.last());
+        LlmPrefix {
+            actions: rollout.actions.clone(),
+            replays,
+            offset: std::array::from_fn(|i| end[i] - start[i]),
+        }
+    }
+}
+
 /// CRTO's initial samples: the LLM's actions for its `actions.len()` steps,
-/// then the controller (with its exploration noise) for the rest.
+/// then the initial controller (with its exploration noise) for the rest.
+///
+/// The initial controller holds the start state (GPS's `init_lqr`); after
+/// the prefix it is evaluated on the state shifted back by the prefix's
+/// displacement, so it explores around where the LLM left the arm instead
+/// of pulling the arm back to the start and undoing the LLM's progress.
+/// (The replay is deterministic: the same actions from the same reset reach
+/// the LLM's end state.)
 pub struct ReplayThen<'a> {
-    pub actions: &'a [Action],
+    pub prefix: &'a LlmPrefix,
     pub controller: &'a LinearGaussianController,
 }
 
 impl Policy for ReplayThen<'_> {
     fn act(&self, t: usize, x: &State, noise: &[f64; ACTION_DIM]) -> Action {
-        match self.actions.get(t) {
+        match self.prefix.actions.get(t) {
             Some(action) => *action,
-            None => LgcPolicy(self.controller).act(t, x, noise),
+            None => {
+                let shifted: State = std::array::from_fn(|i| x[i] - self.prefix.offset[i]);
+                LgcPolicy(self.controller).act(t, &shifted, noise)
+            }
         }
     }
 }

@@ -11,7 +11,7 @@ use super::artifacts::{self, RunDir, SUMMARY_FILE};
 use super::emitter::Emitter;
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
 use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, batch_stats, run_loop};
-use super::llm_phase::{LlmAgent, StepAgent, run_llm_phase, transitions};
+use super::llm_phase::{LlmAgent, LlmPrefix, StepAgent, run_llm_phase, transitions};
 use super::plan::{cost_weights, initial_controller, lgc_config, task_spec};
 use super::rollout::{Sampler, state_of};
 use super::task_cost::task_cost;
@@ -162,7 +162,7 @@ pub fn run_workflow(
             }
             lgc.add_prior_transitions(&transitions(&rollout))?;
             let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
-            config.llm_prefix = Some((rollout.actions, replays));
+            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays));
         }
         run_loop(
             &config,
