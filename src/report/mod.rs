@@ -1,5 +1,60 @@
-//! Consumers of the run's events that are not the terminal UI.
+//! Consumers of the run's events that are not the terminal UI: the headless
+//! reporter while a run goes, and after it the figures and tables of
+//! `crto plot` and `crto compare` (DESIGN.md section 8), read back from run
+//! directories.
 
+pub mod figure;
 pub mod headless;
+pub mod runs;
+
+use std::path::PathBuf;
 
 pub use headless::Headless;
+
+/// What stops `crto plot` or `crto compare`.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(
+        "{} is not a crto run directory (no {missing}); pass a run directory such as runs/<name>/<timestamp>-s<seed>",
+        path.display()
+    )]
+    NotARun {
+        path: PathBuf,
+        missing: &'static str,
+    },
+    #[error("cannot read {}: {message}; fix or remove the file", path.display())]
+    Corrupt { path: PathBuf, message: String },
+    #[error(
+        "nothing to plot in {}: {} has no step and {} has no row (was the run stopped before its first step?); run it again or resume it with crto run --resume",
+        dir.display(), dir.join(crate::runner::artifacts::EVENTS_FILE).display(),
+        dir.join(crate::runner::artifacts::ITERATIONS_FILE).display()
+    )]
+    NothingToPlot { dir: PathBuf },
+    #[error(
+        "nothing to compare: {paths} hold no usable crto run directory (a folder with workflow.toml and iterations.csv or events.jsonl that has at least one iteration or LLM step); pass run directories or folders holding them"
+    )]
+    NothingUsable { paths: String },
+    #[error(
+        "--by {key}: no run's workflow.toml sets this key; name a resolved workflow key such as lqr.prior_ratio or llm.model (crto check --print FILE lists them)"
+    )]
+    UnknownKey { key: String },
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot draw {}: {message}", path.display())]
+    Draw { path: PathBuf, message: String },
+}
+
+impl ReportError {
+    /// 2 for what the user fixes on the command line (a wrong path, a wrong
+    /// key, a run with nothing in it yet), 1 for a failure to write.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            ReportError::Io { .. } | ReportError::Draw { .. } => 1,
+            _ => 2,
+        }
+    }
+}
