@@ -40,6 +40,11 @@ pub enum Command {
     Expert(ExpertArgs),
     /// Open the terminal UI on a run directory (finished or still running).
     View(ViewArgs),
+    /// Draw a run's figures (per step, per iteration) as PNG and SVG.
+    Plot(PlotArgs),
+    /// Compare runs: per task, each group's mean and spread over seeds
+    /// against the iteration (PNG, SVG), and a markdown table.
+    Compare(CompareArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -119,6 +124,8 @@ pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Resul
         Command::Check(args) => check_command(&args, out),
         Command::Expert(args) => expert(&args, out),
         Command::View(args) => view_command(&args),
+        Command::Plot(args) => plot_command(&args, out),
+        Command::Compare(args) => compare_command(&args, out),
     }
 }
 
@@ -347,4 +354,63 @@ fn writeln_json(out: &mut dyn Write, value: &impl Serialize) -> Result<(), Error
         path: PathBuf::from("<stdout>"),
         source,
     })
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// The run directory (runs/<name>/<timestamp>-s<seed>), finished or not.
+    pub run_dir: PathBuf,
+    /// Folder for the figures (default: RUN_DIR/plots).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// Run directories, or folders searched for them (e.g. runs/).
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Folder for compare.png, compare.svg and table.md.
+    #[arg(long, value_name = "DIR", default_value = crate::report::compare::DEFAULT_OUT)]
+    pub out: PathBuf,
+    /// Also group by a resolved workflow key, e.g. --by lqr.prior_ratio
+    /// (repeatable).
+    #[arg(long = "by", value_name = "KEY")]
+    pub by: Vec<String>,
+}
+
+/// A report error as crto's: exit code 2 for what the user fixes on the
+/// command line, 1 for a failure to write.
+fn report_error(e: crate::report::ReportError) -> Error {
+    if e.exit_code() == 2 {
+        Error::Usage(e.to_string())
+    } else {
+        Error::Failed(e.to_string())
+    }
+}
+
+fn write_stdout(out: &mut dyn Write, text: &str) -> Result<(), Error> {
+    write!(out, "{text}").map_err(|source| Error::Io {
+        action: "write to",
+        path: PathBuf::from("<stdout>"),
+        source,
+    })
+}
+
+fn plot_command(args: &PlotArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let files =
+        crate::report::plot::plot_run(&args.run_dir, args.out.as_deref()).map_err(report_error)?;
+    let text: String = files.iter().map(|f| format!("{}\n", f.display())).collect();
+    write_stdout(out, &text)
+}
+
+fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let report = crate::report::compare::compare(&args.dirs, &args.out, &args.by, &mut |w| {
+        eprintln!("warning: {w}")
+    })
+    .map_err(report_error)?;
+    for file in &report.files {
+        eprintln!("wrote {}", file.display());
+    }
+    write_stdout(out, &report.table)
 }

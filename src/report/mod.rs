@@ -3,8 +3,10 @@
 //! `crto plot` and `crto compare` (DESIGN.md section 8), read back from run
 //! directories.
 
+pub mod compare;
 pub mod figure;
 pub mod headless;
+pub mod plot;
 pub mod runs;
 
 use std::path::PathBuf;
