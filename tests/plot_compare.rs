@@ -1,0 +1,457 @@
+//! `crto plot` and `crto compare` end to end: real short runs of the binary
+//! (finished, killed with SIGKILL, cut short by hand), then the figures and
+//! the table made from their run directories.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+use crto::report::compare::{FIGURE_STEM, TABLE_FILE};
+use crto::report::plot::{ITERATIONS_STEM, STEPS_STEM, figures};
+use crto::report::runs::RunData;
+use serde_json::Value;
+
+fn crto() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    // The workflows read CRTO_* variables: keep the caller's out of the tests.
+    for (key, _) in std::env::vars() {
+        if key.starts_with("CRTO_") {
+            cmd.env_remove(key);
+        }
+    }
+    cmd
+}
+
+fn output(cmd: &mut Command) -> Output {
+    cmd.output().unwrap()
+}
+
+fn assert_ok(cmd: &mut Command) -> Output {
+    let out = output(cmd);
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Short runs: 50 steps, two iterations.
+const SHORT: [&str; 4] = ["--set", "task.horizon=50", "--set", "lqr.iterations=2"];
+
+fn run_args(workflow: &str) -> Vec<String> {
+    let mut args = vec![
+        "run".to_owned(),
+        format!("workflows/{workflow}.toml"),
+        "--headless".to_owned(),
+    ];
+    args.extend(SHORT.iter().map(|s| s.to_string()));
+    if workflow.ends_with("crto") || workflow.ends_with("lcct") {
+        args.extend(["--set".to_owned(), "llm.provider=\"scripted\"".to_owned()]);
+    }
+    args
+}
+
+/// The run directories a run wrote under `out/<name>/`.
+fn run_dirs(out: &Path, name: &str) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join(name))
+        .unwrap()
+        .map(|d| d.unwrap().path())
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+/// The runs every test reads; made once.
+struct Runs {
+    _root: tempfile::TempDir,
+    /// Holds every run below.
+    root: PathBuf,
+    /// button-press LGC, seeds 1 and 2, finished.
+    lgc: Vec<PathBuf>,
+    /// button-press LGC seed 3, killed (SIGKILL) after its first iteration.
+    killed: PathBuf,
+    crto: PathBuf,
+    lcct: PathBuf,
+}
+
+fn runs() -> &'static Runs {
+    static RUNS: OnceLock<Runs> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let root = tempfile::tempdir().unwrap();
+        let out = root.path().to_path_buf();
+        for seed in [1, 2] {
+            assert_ok(
+                crto()
+                    .args(run_args("button-press-lgc"))
+                    .args(["--set", &format!("seed={seed}")])
+                    .arg("--out")
+                    .arg(&out),
+            );
+        }
+        for workflow in ["button-press-crto", "button-press-lcct"] {
+            assert_ok(crto().args(run_args(workflow)).arg("--out").arg(&out));
+        }
+        // Killed after iteration 1 of 10: it has no final summary.
+        let killed_out = out.join("killed");
+        let mut args = run_args("button-press-lgc");
+        args.extend(["--set", "lqr.iterations=10", "--set", "seed=3", "--json"].map(String::from));
+        let mut child = crto()
+            .args(&args)
+            .arg("--out")
+            .arg(&killed_out)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let stdout = child.stdout.take().unwrap();
+        for line in BufReader::new(stdout).lines() {
+            let event: Value = serde_json::from_str(&line.unwrap()).unwrap();
+            if event["event"]["type"] == "iteration_finished" {
+                break;
+            }
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let killed = run_dirs(&killed_out, "button-press-lgc").pop().unwrap();
+        let lgc = run_dirs(&out, "button-press-lgc");
+        assert_eq!(lgc.len(), 2, "{lgc:?}");
+        Runs {
+            lgc,
+            killed,
+            crto: run_dirs(&out, "button-press-crto").pop().unwrap(),
+            lcct: run_dirs(&out, "button-press-lcct").pop().unwrap(),
+            root: out,
+            _root: root,
+        }
+    })
+}
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        path.display()
+    );
+    assert_eq!(&bytes[12..16], b"IHDR", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Plots `dir` into `out` and checks each figure the run has: both files
+/// written and listed on stdout, the PNG of the figure's size, the SVG an
+/// SVG. Returns the figures' titles by stem.
+fn plot_and_check(dir: &Path, out: &Path) -> Vec<(&'static str, String)> {
+    let result = assert_ok(crto().arg("plot").arg(dir).arg("--out").arg(out));
+    let stdout = String::from_utf8(result.stdout).unwrap();
+    let expected = figures(&RunData::load(dir).unwrap());
+    assert!(!expected.is_empty());
+    let mut titles = Vec::new();
+    for (stem, figure) in &expected {
+        let png = out.join(format!("{stem}.png"));
+        let svg = out.join(format!("{stem}.svg"));
+        assert_eq!(png_size(&png), figure.size(), "{}", png.display());
+        let text = read(&svg);
+        assert!(text.contains("<svg"), "{}", svg.display());
+        // The first title line is drawn as text into the SVG.
+        let first = figure.title.lines().next().unwrap();
+        assert!(text.contains(first), "{} lacks {first}", svg.display());
+        for file in [&png, &svg] {
+            assert!(
+                stdout.lines().any(|l| Path::new(l) == file),
+                "{} not listed in:\n{stdout}",
+                file.display()
+            );
+        }
+        titles.push((*stem, figure.title.clone()));
+    }
+    assert_eq!(stdout.lines().count(), 2 * expected.len(), "{stdout}");
+    titles
+}
+
+#[test]
+fn plot_draws_steps_and_iterations_of_a_finished_lgc_run_into_plots() {
+    let dir = &runs().lgc[0];
+    let out = tempfile::tempdir().unwrap();
+    let titles = plot_and_check(dir, out.path());
+    let stems: Vec<&str> = titles.iter().map(|t| t.0).collect();
+    assert_eq!(stems, [STEPS_STEM, ITERATIONS_STEM]);
+    assert!(
+        titles[0]
+            .1
+            .contains("iteration 2 (last completed iteration)"),
+        "{}",
+        titles[0].1
+    );
+    assert!(
+        titles[0]
+            .1
+            .contains("button-press-lgc (lgc on button-press, seed 1)")
+    );
+    assert!(!titles[1].1.contains("partial"), "{}", titles[1].1);
+
+    // Without --out the figures go to RUN_DIR/plots/.
+    let copy = tempfile::tempdir().unwrap();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            std::fs::copy(&path, copy.path().join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    assert_ok(crto().arg("plot").arg(copy.path()));
+    for stem in [STEPS_STEM, ITERATIONS_STEM] {
+        let png = copy.path().join("plots").join(format!("{stem}.png"));
+        assert!(png_size(&png).0 > 0);
+    }
+}
+
+#[test]
+fn plot_draws_the_llm_phase_of_crto_and_lcct() {
+    let out = tempfile::tempdir().unwrap();
+    let titles = plot_and_check(&runs().crto, out.path());
+    assert_eq!(titles.len(), 2);
+    assert!(titles[0].1.contains("LLM phase"), "{}", titles[0].1);
+
+    let out = tempfile::tempdir().unwrap();
+    let titles = plot_and_check(&runs().lcct, out.path());
+    // LCCT has no iterations: no per-iteration figure.
+    assert_eq!(titles.len(), 1, "{titles:?}");
+    assert_eq!(titles[0].0, STEPS_STEM);
+    assert!(titles[0].1.contains("LLM phase"), "{}", titles[0].1);
+    assert!(!out.path().join("iterations.png").exists());
+}
+
+#[test]
+fn plot_draws_what_a_killed_run_has_and_says_it_is_partial() {
+    let dir = &runs().killed;
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(
+        summary["outcome"], "running",
+        "the run was not killed in time"
+    );
+    let out = tempfile::tempdir().unwrap();
+    let titles = plot_and_check(dir, out.path());
+    let done = crto::runner::run::read_iterations(dir).len();
+    assert!((1..10).contains(&done));
+    for (_, title) in &titles {
+        assert!(
+            title.contains(&format!(
+                "(partial: {done} of 10 iterations, killed or still running)"
+            )),
+            "{title}"
+        );
+    }
+}
+
+/// A finished run copied with its last lines cut in half, as a kill while
+/// writing leaves them.
+fn truncated_copy(dir: &Path, to: &Path) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            std::fs::copy(&path, to.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    for file in ["events.jsonl", "iterations.csv"] {
+        let text = read(&to.join(file));
+        let body = text.trim_end_matches('\n');
+        let last = body.rfind('\n').unwrap() + 1;
+        let cut = last + (body.len() - last) / 2;
+        std::fs::write(to.join(file), &text[..cut]).unwrap();
+    }
+}
+
+#[test]
+fn plot_reads_a_run_whose_last_lines_are_cut_short() {
+    let run = tempfile::tempdir().unwrap();
+    truncated_copy(&runs().lgc[1], run.path());
+    let out = tempfile::tempdir().unwrap();
+    let titles = plot_and_check(run.path(), out.path());
+    // The summary line and iteration 2's row are gone: 1 of 2 iterations.
+    assert_eq!(titles.len(), 2);
+    assert!(
+        titles[1].1.contains("(partial: 1 of 2 iterations"),
+        "{}",
+        titles[1].1
+    );
+}
+
+#[test]
+fn plot_of_a_run_with_nothing_in_it_or_of_no_run_is_a_usage_error() {
+    let run = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        runs().lgc[0].join("workflow.toml"),
+        run.path().join("workflow.toml"),
+    )
+    .unwrap();
+    std::fs::write(run.path().join("events.jsonl"), "").unwrap();
+    let result = output(crto().arg("plot").arg(run.path()));
+    assert_eq!(result.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(stderr.contains("nothing to plot"), "{stderr}");
+    assert!(stderr.contains("events.jsonl"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+
+    let empty = tempfile::tempdir().unwrap();
+    let result = output(crto().arg("plot").arg(empty.path()));
+    assert_eq!(result.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        stderr.contains("is not a crto run directory (no workflow.toml)"),
+        "{stderr}"
+    );
+}
+
+/// The table's data rows as (task, group, runs, partial, to-target cell).
+fn rows(table: &str) -> Vec<Vec<String>> {
+    table
+        .lines()
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_owned())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
+    let r = runs();
+    let out = tempfile::tempdir().unwrap();
+    let missing = r.root.join("no-such-run");
+    let not_a_run = tempfile::tempdir().unwrap();
+    let cut = tempfile::tempdir().unwrap();
+    truncated_copy(&r.lgc[1], cut.path());
+    let result = assert_ok(
+        crto()
+            .arg("compare")
+            .arg(&r.root) // the finished runs and (below killed/) the killed one
+            .arg(&missing)
+            .arg(not_a_run.path())
+            .arg(cut.path())
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let warnings: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
+    assert_eq!(warnings.len(), 2, "{stderr}");
+    assert!(
+        warnings[0].contains(&missing.display().to_string())
+            && warnings[0].contains("does not exist"),
+        "{stderr}"
+    );
+    assert!(
+        warnings[1].contains(&not_a_run.path().display().to_string()),
+        "{stderr}"
+    );
+
+    let table = String::from_utf8(result.stdout).unwrap();
+    assert_eq!(read(&out.path().join(TABLE_FILE)), table);
+    let rows = rows(&table);
+    let summary: Vec<(&str, &str, &str, &str)> = rows
+        .iter()
+        .map(|r| (r[0].as_str(), r[1].as_str(), r[2].as_str(), r[3].as_str()))
+        .collect();
+    // LGC: seeds 1 and 2, the killed seed 3 and the cut copy of seed 2.
+    assert_eq!(
+        summary,
+        [
+            ("button-press", "lcct", "1", "0"),
+            ("button-press", "lgc", "4", "2"),
+            ("button-press", "crto", "1", "0"),
+        ],
+        "{table}"
+    );
+    assert_eq!(rows[0][4], "– (no iterations)");
+    let to_target = &rows[1][4];
+    assert!(
+        to_target.contains("/4 reached") || to_target == "not reached (0/4)",
+        "{to_target}"
+    );
+    // Both partial runs are listed under the table.
+    assert!(table.contains(&r.killed.display().to_string()), "{table}");
+    assert!(table.contains(&cut.path().display().to_string()), "{table}");
+
+    let png = out.path().join(format!("{FIGURE_STEM}.png"));
+    let (w, h) = png_size(&png);
+    // One task: one row of three panels.
+    assert!(w > h && w >= 3 * 300, "{w}x{h}");
+    let svg = read(&out.path().join(format!("{FIGURE_STEM}.svg")));
+    assert!(svg.contains("<svg"));
+    assert!(svg.contains("button-press: success rate"));
+    assert!(
+        svg.contains("2 of them partial"),
+        "the title counts the partial runs"
+    );
+}
+
+#[test]
+fn compare_by_a_workflow_key_splits_the_groups() {
+    let r = runs();
+    let out = tempfile::tempdir().unwrap();
+    let result = assert_ok(
+        crto()
+            .arg("compare")
+            .args(&r.lgc)
+            .arg(&r.crto)
+            .args(["--by", "seed", "--out"])
+            .arg(out.path()),
+    );
+    let table = String::from_utf8(result.stdout).unwrap();
+    let groups: Vec<String> = rows(&table).iter().map(|r| r[1].clone()).collect();
+    assert_eq!(
+        groups,
+        ["lgc seed=1", "lgc seed=2", "crto seed=1"],
+        "{table}"
+    );
+
+    let result = output(
+        crto()
+            .arg("compare")
+            .arg(&r.crto)
+            .args(["--by", "lqr.no_such_key", "--out"])
+            .arg(out.path()),
+    );
+    assert_eq!(result.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&result.stderr).contains("--by lqr.no_such_key"));
+}
+
+#[test]
+fn compare_with_nothing_usable_exits_2_naming_the_paths() {
+    let empty = tempfile::tempdir().unwrap();
+    let missing = empty.path().join("gone");
+    let out = empty.path().join("out");
+    let result = output(
+        crto()
+            .arg("compare")
+            .arg(empty.path())
+            .arg(&missing)
+            .arg("--out")
+            .arg(&out),
+    );
+    assert_eq!(result.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let error = stderr
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .unwrap_or("");
+    assert!(error.contains("nothing to compare"), "{stderr}");
+    assert!(error.contains(&missing.display().to_string()), "{stderr}");
+    assert!(!out.join(TABLE_FILE).exists());
+}
