@@ -163,9 +163,11 @@ fn plot_and_check(dir: &Path, out: &Path) -> Vec<(&'static str, String)> {
         assert_eq!(png_size(&png), figure.size(), "{}", png.display());
         let text = read(&svg);
         assert!(text.contains("<svg"), "{}", svg.display());
-        // The first title line is drawn as text into the SVG.
-        let first = figure.title.lines().next().unwrap();
-        assert!(text.contains(first), "{} lacks {first}", svg.display());
+        // The title lines (run, what is drawn, partial or not) are text in
+        // the SVG.
+        for line in figure.title.lines() {
+            assert!(text.contains(line), "{} lacks {line}", svg.display());
+        }
         for file in [&png, &svg] {
             assert!(
                 stdout.lines().any(|l| Path::new(l) == file),

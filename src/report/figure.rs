@@ -229,11 +229,13 @@ fn tick(v: f64) -> String {
     let magnitude = v.abs().log10().floor() as i32;
     let digits = (2 - magnitude).clamp(0, 8) as usize;
     let text = format!("{v:.digits$}");
-    if text.contains('.') {
+    let text = if text.contains('.') {
         text.trim_end_matches('0').trim_end_matches('.').to_owned()
     } else {
         text
-    }
+    };
+    // A tick a rounding error away from zero ("-0").
+    if text == "-0" { "0".to_owned() } else { text }
 }
 
 /// The x and y extent of a panel's data, padded; `None` without data.
@@ -357,6 +359,8 @@ mod tests {
         assert_eq!(tick(0.1 + 0.2), "0.3");
         assert_eq!(tick(-0.0), "0");
         assert_eq!(tick(2.5), "2.5");
+        assert_eq!(tick(-2.7e-17), "0");
+        assert_eq!(tick(-0.2), "-0.2");
     }
 
     #[test]
