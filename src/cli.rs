@@ -40,6 +40,9 @@ pub enum Command {
     Expert(ExpertArgs),
     /// Open the terminal UI on a run directory (finished or still running).
     View(ViewArgs),
+    /// Run a grid of workflows and overrides (--set seed=1,2,3), or an
+    /// experiment file; restarting it runs only what is not completed.
+    Sweep(crate::sweep::SweepArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -119,6 +122,7 @@ pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Resul
         Command::Check(args) => check_command(&args, out),
         Command::Expert(args) => expert(&args, out),
         Command::View(args) => view_command(&args),
+        Command::Sweep(args) => sweep_command(&args, out),
     }
 }
 
@@ -239,6 +243,11 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
             _ => Ok(()),
         },
     }
+}
+
+/// `crto sweep`: see [`crate::sweep`].
+fn sweep_command(args: &crate::sweep::SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
+    crate::sweep::run(args, out)
 }
 
 fn view_command(args: &ViewArgs) -> Result<(), Error> {

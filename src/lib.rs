@@ -11,5 +11,6 @@ pub mod llm;
 pub mod report;
 pub mod runner;
 pub mod sim;
+pub mod sweep;
 pub mod ui;
 pub mod workflow;
