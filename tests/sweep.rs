@@ -209,13 +209,15 @@ fn every_shipped_experiment_lists_its_runs() {
 #[test]
 fn shards_cover_every_run_exactly_once() {
     let file = "workflows/experiments/fig4.toml";
-    let all = list(&[file]);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let all = list(&[file, "--out", out]);
     assert_eq!(all.len(), 27);
     for n in 1..=4 {
         let mut union: Vec<String> = Vec::new();
         for i in 1..=n {
             let shard = format!("{i}/{n}");
-            let part = list(&[file, "--shard", &shard]);
+            let part = list(&[file, "--shard", &shard, "--out", out]);
             // Shard i holds runs i-1, i-1+n, ... of the whole list.
             let expected: Vec<String> = all.iter().skip(i - 1).step_by(n).cloned().collect();
             assert_eq!(part, expected, "--shard {shard}");
