@@ -360,6 +360,29 @@ fn a_restarted_sweep_runs_only_what_is_not_completed() {
     assert!(stderr.contains("0 ran, 3 skipped, 0 failed"), "{stderr}");
     assert!(!stderr.contains("start "), "{stderr}");
 
+    // A shard appends to its own index: runs 0 and 2 of 3 for shard 1/2.
+    let shard = output(
+        crto()
+            .args(["sweep", "workflows/button-press-lgc.toml"])
+            .args(["--set", "lqr.iterations=1", "--set", "task.horizon=20"])
+            .args(["--set", "seed=1,2,3", "--shard", "1/2", "--out"])
+            .arg(out.path()),
+    );
+    assert!(shard.status.success(), "{}", text(&shard.stderr));
+    let lines: Vec<IndexLine> =
+        std::fs::read_to_string(out.path().join("index-shard-1-of-2.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+    let ids: Vec<(usize, &str)> = lines.iter().map(|l| (l.index, l.action.as_str())).collect();
+    assert_eq!(ids, [(0, "skip"), (2, "skip")]);
+    assert_eq!(
+        index(out.path()).len(),
+        9,
+        "the unsharded index is untouched"
+    );
+
     // Other fixed overrides do not reuse these folders.
     let other = output(
         crto()
@@ -369,6 +392,19 @@ fn a_restarted_sweep_runs_only_what_is_not_completed() {
     );
     assert_eq!(other.status.code(), Some(2));
     assert!(text(&other.stderr).contains("give the sweep another --out"));
+    // Another thread count does not change results: the folders are reused.
+    let threads = output(
+        crto()
+            .args(["sweep", "workflows/button-press-lgc.toml"])
+            .args(["--set", "lqr.iterations=1", "--set", "task.horizon=20"])
+            .args(["--set", "seed=1,2,3", "--set", "run.threads=2", "--out"])
+            .arg(out.path()),
+    );
+    assert!(
+        text(&threads.stderr).contains("0 ran, 3 skipped"),
+        "{}",
+        text(&threads.stderr)
+    );
 }
 
 #[test]

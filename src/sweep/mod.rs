@@ -21,7 +21,9 @@
 //! its first checkpoint) is started again in a new run directory beside
 //! the old one. `sweep-run.json` in each run folder records the run's
 //! overrides: a restart with other fixed overrides refuses to reuse the
-//! folder instead of skipping runs that were made with other settings.
+//! folder instead of skipping runs that were made with other settings
+//! (keys that do not change results, such as `run.threads` or
+//! `llm.base_url`, may differ).
 //!
 //! Threads: with `--jobs N > 1` every run gets `run.threads = max(1,
 //! cores / N)` (unless the sweep sets `run.threads` itself), so N jobs
@@ -29,10 +31,11 @@
 //! depend on the thread count. With `--jobs 1` the workflow's
 //! `run.threads` stands (0: every core).
 //!
-//! Index: `<sweep out>/index.jsonl`, one JSON line per run as it finishes
-//! or is skipped, appended with one write each, so a killed sweep (or
-//! shards of one sweep writing at once) leaves whole lines; the last line
-//! of an id is its state.
+//! Index: `<sweep out>/index.jsonl` (`index-shard-I-of-N.jsonl` for a
+//! shard), one JSON line per run as it finishes or is skipped, appended
+//! with one write each, so a killed sweep leaves whole lines; the last
+//! line of an id is its latest state. Restarts read the run folders, not
+//! the index.
 
 pub mod experiment;
 pub mod grid;
@@ -54,8 +57,19 @@ use crate::workflow::{self, Overrides};
 use experiment::Experiment;
 use grid::{Assignment, Axis};
 
-/// The index of a sweep's runs, in the sweep's out.
+/// The index of a sweep's runs, in the sweep's out (see [`index_file`]).
 pub const INDEX_FILE: &str = "index.jsonl";
+
+/// The index a sweep (or one shard of it) appends to: `index.jsonl`, or
+/// `index-shard-I-of-N.jsonl` for `--shard I/N`, so shards on different
+/// machines never append to one file over a network file system (where
+/// appends from several clients can clobber each other).
+pub fn index_file(shard: Option<(usize, usize)>) -> String {
+    match shard {
+        None => INDEX_FILE.to_string(),
+        Some((i, n)) => format!("index-shard-{i}-of-{n}.jsonl"),
+    }
+}
 /// The output of a run's `crto run`, in the run's folder.
 pub const LOG_FILE: &str = "sweep.log";
 /// The overrides a run folder was made with.
@@ -296,12 +310,24 @@ pub fn run_args(run: &SweepRun, state: &RunState, threads: Option<usize>) -> Opt
     let threads_set = threads.map(|t| format!("run.threads={t}"));
     let mut args: Vec<String> = match state {
         RunState::Completed { .. } => return None,
-        RunState::Resumable { run_dir, .. } => vec![
-            "run".into(),
-            "--resume".into(),
-            run_dir.display().to_string(),
-            "--headless".into(),
-        ],
+        RunState::Resumable { run_dir, .. } => {
+            // The run's workflow.toml holds its settings; only those that
+            // may change between starts (the LLM host, threads) are set.
+            let mut a = vec![
+                "run".into(),
+                "--resume".into(),
+                run_dir.display().to_string(),
+                "--headless".into(),
+            ];
+            for o in &run.overrides {
+                let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+                if RESULT_NEUTRAL_KEYS.contains(&key) && key != "run.out" {
+                    a.push("--set".into());
+                    a.push(o.clone());
+                }
+            }
+            a
+        }
         RunState::New | RunState::Restart { .. } => {
             let mut a = vec![
                 "run".into(),
@@ -433,7 +459,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
     }
 
     let shard_text = shard.map_or_else(String::new, |(i, n)| format!(", shard {i}/{n}"));
-    let threads_text = threads.map_or_else(String::new, |t| format!(" x {t} threads"));
+    let threads_text = threads.map_or_else(String::new, |t| format!(", run.threads = {t} each"));
     eprintln!(
         "crto sweep: {}: {} of {} runs{shard_text}, {} at a time{threads_text} -> {}",
         plan.name,
@@ -447,7 +473,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
         path: plan.out.clone(),
         source,
     })?;
-    let index_path = plan.out.join(INDEX_FILE);
+    let index_path = plan.out.join(index_file(shard));
     let exec = Exec {
         exe,
         threads,
@@ -478,8 +504,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().expect("a sweep worker does not panic"))
-            .collect()
+            .try_for_each(|h| h.join().expect("a sweep worker does not panic"))
     });
     result?;
     let tally = exec.tally.into_inner().expect("no worker panicked");
@@ -524,7 +549,7 @@ fn check_run_record(run: &SweepRun) -> Result<(), Error> {
     let Ok(record) = serde_json::from_str::<RunRecord>(&text) else {
         return Ok(());
     };
-    if record.overrides != run.overrides {
+    if comparable(&record.overrides) != comparable(&run.overrides) {
         return Err(Error::Usage(format!(
             "{}: this folder holds run {} made with --set {}, but this sweep's run has --set {}; \
              give the sweep another --out, or remove the folder to run it again",
@@ -535,6 +560,29 @@ fn check_run_record(run: &SweepRun) -> Result<(), Error> {
         )));
     }
     Ok(())
+}
+
+/// Keys that say where and how fast a run runs, not what it computes: a
+/// restart may change them (another LLM host, another thread count).
+const RESULT_NEUTRAL_KEYS: [&str; 6] = [
+    "run.threads",
+    "run.out",
+    "llm.base_url",
+    "llm.api_key_env",
+    "llm.timeout_s",
+    "llm.retries",
+];
+
+/// The overrides that decide a run's results.
+fn comparable(overrides: &[String]) -> Vec<&str> {
+    overrides
+        .iter()
+        .map(String::as_str)
+        .filter(|o| {
+            let key = o.split_once('=').map_or(*o, |(k, _)| k).trim();
+            !RESULT_NEUTRAL_KEYS.contains(&key)
+        })
+        .collect()
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
