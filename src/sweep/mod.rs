@@ -37,25 +37,26 @@
 //! line of an id is its latest state. Restarts read the run folders, not
 //! the index.
 
+mod exec;
 pub mod experiment;
 pub mod grid;
+mod state;
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Instant;
-
-use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::error::Error;
-use crate::runner::artifacts::{CHECKPOINT_DIR, SUMMARY_FILE, WORKFLOW_FILE};
 use crate::runner::plan::MujocoInspector;
 use crate::workflow::{self, Overrides};
+pub use exec::IndexLine;
+use exec::{Exec, STOP, Tally, install_ctrl_c};
 use experiment::Experiment;
 use grid::{Assignment, Axis};
+use state::{RESULT_NEUTRAL_KEYS, check_run_record};
+pub use state::{RunState, run_state};
 
 /// The index of a sweep's runs, in the sweep's out (see [`index_file`]).
 pub const INDEX_FILE: &str = "index.jsonl";
@@ -217,80 +218,6 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
     Ok((i, n))
 }
 
-/// What a run folder holds.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RunState {
-    /// No run directory yet.
-    New,
-    /// A run directory whose summary says `completed`.
-    Completed { run_dir: PathBuf },
-    /// A stopped run with a checkpoint: `crto run --resume`.
-    Resumable {
-        run_dir: PathBuf,
-        /// The summary's outcome (`running`, `interrupted`) or `unknown`.
-        outcome: String,
-    },
-    /// Only runs that cannot continue: start again.
-    Restart { run_dir: PathBuf, why: String },
-}
-
-/// The state of the run folder `dir` (`<dir>/<name>/<timestamp>-s<seed>/`):
-/// any completed run wins, then the newest resumable one, then the newest.
-pub fn run_state(dir: &Path) -> RunState {
-    let mut run_dirs: Vec<PathBuf> = fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|e| e.path().is_dir())
-        .flat_map(|e| fs::read_dir(e.path()).into_iter().flatten().flatten())
-        .map(|e| e.path())
-        .filter(|p| p.join(WORKFLOW_FILE).is_file())
-        .collect();
-    // Names start with the start time: sorted oldest first.
-    run_dirs.sort();
-    let outcome = |d: &Path| -> Option<String> {
-        let text = fs::read_to_string(d.join(SUMMARY_FILE)).ok()?;
-        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-        v.get("outcome")?.as_str().map(str::to_string)
-    };
-    let has_checkpoint = |d: &Path| {
-        fs::read_dir(d.join(CHECKPOINT_DIR))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .any(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                name.starts_with("iter-") && name.ends_with(".json")
-            })
-    };
-    if let Some(d) = run_dirs
-        .iter()
-        .find(|d| outcome(d).as_deref() == Some("completed"))
-    {
-        return RunState::Completed { run_dir: d.clone() };
-    }
-    for d in run_dirs.iter().rev() {
-        let o = outcome(d);
-        let stopped = matches!(o.as_deref(), None | Some("running" | "interrupted"));
-        if stopped && has_checkpoint(d) {
-            return RunState::Resumable {
-                run_dir: d.clone(),
-                outcome: o.unwrap_or_else(|| "unknown".into()),
-            };
-        }
-    }
-    match run_dirs.pop() {
-        None => RunState::New,
-        Some(d) => {
-            let why = match outcome(&d).as_deref() {
-                Some("failed") => "the last attempt failed".to_string(),
-                _ => "the last attempt stopped before its first checkpoint".to_string(),
-            };
-            RunState::Restart { run_dir: d, why }
-        }
-    }
-}
-
 /// A word for a shell: as is when it is plain, else in single quotes.
 pub fn shell_quote(word: &str) -> String {
     let plain = !word.is_empty()
@@ -350,33 +277,6 @@ pub fn run_args(run: &SweepRun, state: &RunState, threads: Option<usize>) -> Opt
         args.push(run.dir.display().to_string());
     }
     Some(args)
-}
-
-/// What `sweep-run.json` records.
-#[derive(Debug, Serialize, Deserialize, PartialEq)]
-struct RunRecord {
-    id: String,
-    workflow: String,
-    overrides: Vec<String>,
-}
-
-/// One line of `index.jsonl`.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct IndexLine {
-    pub id: String,
-    pub index: usize,
-    pub workflow: String,
-    pub overrides: Vec<String>,
-    /// `run` (new), `restart`, `resume` or `skip` (already completed).
-    pub action: String,
-    /// The run's outcome: `completed`, `interrupted`, `failed`, `running`.
-    pub outcome: String,
-    pub exit_code: Option<i32>,
-    pub run_dir: Option<String>,
-    pub log: String,
-    /// Seconds this sweep spent on the run (0 when skipped).
-    pub wall_s: f64,
-    pub finished_at: String,
 }
 
 /// `crto sweep`.
@@ -538,281 +438,6 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
         )));
     }
     Ok(())
-}
-
-/// A folder made by another sweep (other fixed overrides) is not reused.
-fn check_run_record(run: &SweepRun) -> Result<(), Error> {
-    let path = run.dir.join(RUN_FILE);
-    let Ok(text) = fs::read_to_string(&path) else {
-        return Ok(());
-    };
-    let Ok(record) = serde_json::from_str::<RunRecord>(&text) else {
-        return Ok(());
-    };
-    if comparable(&record.overrides) != comparable(&run.overrides) {
-        return Err(Error::Usage(format!(
-            "{}: this folder holds run {} made with --set {}, but this sweep's run has --set {}; \
-             give the sweep another --out, or remove the folder to run it again",
-            run.dir.display(),
-            run.id,
-            record.overrides.join(" --set "),
-            run.overrides.join(" --set "),
-        )));
-    }
-    Ok(())
-}
-
-/// Keys that say where and how fast a run runs, not what it computes: a
-/// restart may change them (another LLM host, another thread count).
-const RESULT_NEUTRAL_KEYS: [&str; 6] = [
-    "run.threads",
-    "run.out",
-    "llm.base_url",
-    "llm.api_key_env",
-    "llm.timeout_s",
-    "llm.retries",
-];
-
-/// The overrides that decide a run's results.
-fn comparable(overrides: &[String]) -> Vec<&str> {
-    overrides
-        .iter()
-        .map(String::as_str)
-        .filter(|o| {
-            let key = o.split_once('=').map_or(*o, |(k, _)| k).trim();
-            !RESULT_NEUTRAL_KEYS.contains(&key)
-        })
-        .collect()
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Ctrl-C: no new runs; the runs in flight (which get the terminal's
-/// Ctrl-C too) stop after their rollouts. A second Ctrl-C exits at once.
-fn install_ctrl_c() {
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("crto sweep: aborted");
-            std::process::exit(130);
-        }
-        eprintln!(
-            "crto sweep: stopping: no new runs, the runs in flight stop after their rollouts \
-             (Ctrl-C again to abort)"
-        );
-    });
-}
-
-#[derive(Default)]
-struct Tally {
-    ran: usize,
-    skipped: usize,
-    failed: usize,
-    interrupted: usize,
-    failed_ids: Vec<String>,
-}
-
-struct Exec {
-    exe: PathBuf,
-    threads: Option<usize>,
-    total: usize,
-    index_path: PathBuf,
-    /// Progress lines and index lines, one writer at a time.
-    lock: Mutex<()>,
-    tally: Mutex<Tally>,
-}
-
-impl Exec {
-    fn progress(&self, run: &SweepRun, text: &str) {
-        let _guard = self.lock.lock().expect("no worker panicked");
-        let width = self.total.to_string().len();
-        eprintln!(
-            "crto sweep: [{:>width$}/{}] {text}",
-            run.index + 1,
-            self.total
-        );
-    }
-
-    fn one(&self, run: &SweepRun) -> Result<(), Error> {
-        let state = run_state(&run.dir);
-        let log = run.dir.join(LOG_FILE);
-        let Some(words) = run_args(run, &state, self.threads) else {
-            let RunState::Completed { run_dir } = &state else {
-                unreachable!("only a completed run has nothing to do")
-            };
-            self.progress(
-                run,
-                &format!("skip     {}: completed in {}", run.id, run_dir.display()),
-            );
-            self.tally.lock().expect("no worker panicked").skipped += 1;
-            return self.index(IndexLine {
-                id: run.id.clone(),
-                index: run.index,
-                workflow: run.workflow.display().to_string(),
-                overrides: run.overrides.clone(),
-                action: "skip".into(),
-                outcome: "completed".into(),
-                exit_code: None,
-                run_dir: Some(run_dir.display().to_string()),
-                log: log.display().to_string(),
-                wall_s: 0.0,
-                finished_at: now(),
-            });
-        };
-        let (action, start_text) = match &state {
-            RunState::New => ("run", format!("start    {}", run.id)),
-            RunState::Restart { run_dir, why } => (
-                "restart",
-                format!(
-                    "restart  {}: {why} ({}), starting again",
-                    run.id,
-                    run_dir.display()
-                ),
-            ),
-            RunState::Resumable { run_dir, outcome } => (
-                "resume",
-                format!(
-                    "resume   {}: outcome {outcome}, continuing {} from its last checkpoint",
-                    run.id,
-                    run_dir.display()
-                ),
-            ),
-            RunState::Completed { .. } => unreachable!("handled above"),
-        };
-        let io = |action: &'static str, path: &Path| {
-            let path = path.to_path_buf();
-            move |source| Error::Io {
-                action,
-                path,
-                source,
-            }
-        };
-        fs::create_dir_all(&run.dir).map_err(io("create", &run.dir))?;
-        let record = RunRecord {
-            id: run.id.clone(),
-            workflow: run.workflow.display().to_string(),
-            overrides: run.overrides.clone(),
-        };
-        let record_path = run.dir.join(RUN_FILE);
-        fs::write(
-            &record_path,
-            serde_json::to_string_pretty(&record).expect("plain data serialises") + "\n",
-        )
-        .map_err(io("write", &record_path))?;
-        let mut log_file = fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&log)
-            .map_err(io("open", &log))?;
-        let command_line = std::iter::once(self.exe.display().to_string())
-            .chain(words.iter().cloned())
-            .map(|w| shell_quote(&w))
-            .collect::<Vec<_>>()
-            .join(" ");
-        writeln!(log_file, "# crto sweep, {}: {command_line}", now()).map_err(io("write", &log))?;
-        self.progress(run, &start_text);
-        let started = Instant::now();
-        let stderr = log_file.try_clone().map_err(io("open", &log))?;
-        let status = Command::new(&self.exe)
-            .args(&words)
-            .stdin(Stdio::null())
-            .stdout(log_file)
-            .stderr(stderr)
-            .status()
-            .map_err(io("start", &self.exe))?;
-        let wall_s = started.elapsed().as_secs_f64();
-        let exit_code = status.code();
-        let (run_dir, summary) = match run_state(&run.dir) {
-            RunState::Completed { run_dir } => {
-                let s = read_summary(&run_dir);
-                (Some(run_dir), s)
-            }
-            RunState::Resumable { run_dir, .. } | RunState::Restart { run_dir, .. } => {
-                let s = read_summary(&run_dir);
-                (Some(run_dir), s)
-            }
-            RunState::New => (None, None),
-        };
-        let mut outcome = summary
-            .as_ref()
-            .and_then(|s| s.get("outcome")?.as_str().map(str::to_string))
-            .unwrap_or_else(|| "failed".into());
-        if outcome == "running" || (exit_code != Some(0) && outcome == "completed") {
-            outcome = "failed".into();
-        }
-        if exit_code == Some(130) {
-            outcome = "interrupted".into();
-        }
-        {
-            let mut tally = self.tally.lock().expect("no worker panicked");
-            match outcome.as_str() {
-                "completed" => tally.ran += 1,
-                "interrupted" => tally.interrupted += 1,
-                _ => {
-                    tally.failed += 1;
-                    tally.failed_ids.push(run.id.clone());
-                }
-            }
-        }
-        let exit_text =
-            exit_code.map_or_else(|| "killed by a signal".into(), |c| format!("exit {c}"));
-        let detail = match outcome.as_str() {
-            "completed" => {
-                let rate = summary
-                    .as_ref()
-                    .and_then(|s| s.get("final_success_rate")?.as_f64())
-                    .map_or_else(|| "-".into(), |r| format!("{r:.2}"));
-                format!("completed {} in {wall_s:.1} s, success {rate}", run.id)
-            }
-            other => format!(
-                "{other:<9} {} after {wall_s:.1} s ({exit_text}); see {}",
-                run.id,
-                log.display()
-            ),
-        };
-        self.progress(run, &detail);
-        self.index(IndexLine {
-            id: run.id.clone(),
-            index: run.index,
-            workflow: run.workflow.display().to_string(),
-            overrides: run.overrides.clone(),
-            action: action.into(),
-            outcome,
-            exit_code,
-            run_dir: run_dir.map(|d| d.display().to_string()),
-            log: log.display().to_string(),
-            wall_s,
-            finished_at: now(),
-        })
-    }
-
-    /// Appends one whole line to the index with a single write.
-    fn index(&self, line: IndexLine) -> Result<(), Error> {
-        let _guard = self.lock.lock().expect("no worker panicked");
-        let mut text = serde_json::to_string(&line).expect("plain data serialises");
-        text.push('\n');
-        let mut file = fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&self.index_path)
-            .map_err(|source| Error::Io {
-                action: "open the sweep index",
-                path: self.index_path.clone(),
-                source,
-            })?;
-        file.write_all(text.as_bytes()).map_err(|source| Error::Io {
-            action: "append to the sweep index",
-            path: self.index_path.clone(),
-            source,
-        })
-    }
-}
-
-fn read_summary(run_dir: &Path) -> Option<serde_json::Value> {
-    serde_json::from_str(&fs::read_to_string(run_dir.join(SUMMARY_FILE)).ok()?).ok()
-}
-
-fn now() -> String {
-    chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Secs, true)
 }
 
 #[cfg(test)]
