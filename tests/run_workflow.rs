@@ -99,6 +99,9 @@ fn every_shipped_workflow_passes_check() {
         if name == "base.toml" {
             continue; // a fragment the task files extend
         }
+        if path.is_dir() {
+            continue; // experiments/: checked by tests/sweep.rs
+        }
         let out = crto().arg("check").arg(&path).output().unwrap();
         assert!(
             out.status.success(),
