@@ -45,6 +45,9 @@ pub enum Command {
     /// Compare runs: per task, each group's mean and spread over seeds
     /// against the iteration (PNG, SVG), and a markdown table.
     Compare(CompareArgs),
+    /// Run a grid of workflows and overrides (--set seed=1,2,3), or an
+    /// experiment file; restarting it runs only what is not completed.
+    Sweep(crate::sweep::SweepArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -126,6 +129,7 @@ pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Resul
         Command::View(args) => view_command(&args),
         Command::Plot(args) => plot_command(&args, out),
         Command::Compare(args) => compare_command(&args, out),
+        Command::Sweep(args) => sweep_command(&args, out),
     }
 }
 
@@ -246,6 +250,11 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
             _ => Ok(()),
         },
     }
+}
+
+/// `crto sweep`: see [`crate::sweep`].
+fn sweep_command(args: &crate::sweep::SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
+    crate::sweep::run(args, out)
 }
 
 fn view_command(args: &ViewArgs) -> Result<(), Error> {
