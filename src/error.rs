@@ -29,6 +29,11 @@ pub enum Error {
         "interrupted: the run directory keeps every completed iteration; continue it with crto run --resume RUN_DIR"
     )]
     Interrupted,
+    /// The user stopped a sweep; completed runs are kept, stopped ones resume.
+    #[error(
+        "interrupted: completed runs are kept and stopped ones resume; run the same crto sweep command again to continue"
+    )]
+    SweepInterrupted,
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
         action: &'static str,
@@ -51,7 +56,7 @@ impl Error {
                 _ => 2,
             },
             Error::Workflow(e) => e.exit_code(),
-            Error::Interrupted => 130,
+            Error::Interrupted | Error::SweepInterrupted => 130,
             Error::Run(RunFailure::Unsupported(_)) => 2,
             Error::Run(RunFailure::Setup(RunError::Sim(e))) => sim_exit_code(e),
             // Before the run: prompts, demos, the replay transcript.

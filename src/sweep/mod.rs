@@ -425,8 +425,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
     }
     eprintln!("{line}; index {}", exec.index_path.display());
     if tally.interrupted > 0 || not_started > 0 {
-        eprintln!("crto sweep: run the same command again to continue the sweep");
-        return Err(Error::Interrupted);
+        return Err(Error::SweepInterrupted);
     }
     if tally.failed > 0 {
         return Err(Error::Failed(format!(
