@@ -253,10 +253,13 @@ pub fn action_message(action: &Action) -> String {
 /// its messages (the state turn, each reply, each corrective turn).
 ///
 /// With `Memory::Last(n)` a request holds the system, the demonstrations
-/// and the last `n` steps' messages: the prefix up to the demos stays
-/// cached, but the window's start moves every step, so a server re-reads
-/// the `n` steps after the demos on every call (not just the newest step).
-/// Within one step (its repairs) requests still extend each other.
+/// and at least the last `n` steps' messages. The window's start moves in
+/// jumps of `n` steps (it holds `n` to `2n - 1` steps), so for `n - 1`
+/// calls out of `n` the request extends the previous one and a server's
+/// prompt cache holds: sliding it by one step every call would make the
+/// server re-read the whole window each time (with a 135M model on 2 cores,
+/// about 25 s a call instead of 5). Within one step (its repairs) requests
+/// always extend each other.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Conversation {
     system: Message,
@@ -302,9 +305,12 @@ impl Conversation {
 
     /// The messages of the next request, as `memory` allows.
     pub fn request(&self) -> Vec<Message> {
+        let len = self.steps.len();
         let keep = match self.memory {
-            Memory::All => self.steps.len(),
-            Memory::Last(n) => n.get().min(self.steps.len()),
+            Memory::All => len,
+            Memory::Last(n) if len < n.get() => len,
+            // The window starts at the last multiple of n at least n back.
+            Memory::Last(n) => len - n.get() * ((len - n.get()) / n.get()),
         };
         let mut out = Vec::with_capacity(1 + self.demos.len() + 4 * keep);
         out.push(self.system.clone());
@@ -479,9 +485,46 @@ mod tests {
             previous = now;
         }
         assert_eq!(all.request().len(), 3 + 10);
+        // last:2 after 5 steps: the window starts at step 2 (it jumped from
+        // 0 to 2 at the 4th step and jumps to 4 at the 6th).
         let windowed = last.request();
-        assert_eq!(windowed.len(), 3 + 4);
-        assert_eq!(windowed[3].content, "state 3");
+        assert_eq!(windowed.len(), 3 + 6);
+        assert_eq!(windowed[3].content, "state 2");
         assert_eq!(last.transcript(), all.transcript());
+    }
+
+    #[test]
+    fn the_last_n_window_jumps_every_n_steps_so_requests_mostly_extend() {
+        let n = 3;
+        let mut last = Conversation::new(
+            "sys".into(),
+            &[demo()],
+            Memory::Last(NonZeroUsize::new(n).unwrap()),
+        );
+        let mut previous: Option<Vec<Message>> = None;
+        let mut extensions = 0;
+        for step in 0..12 {
+            last.begin_step(format!("state {step}"));
+            let now = last.request();
+            let steps_kept = (now.len() - 3).div_ceil(2);
+            // At least the last n steps (all of them early on), at most 2n - 1.
+            assert!(steps_kept >= n.min(step + 1), "step {step}: {steps_kept}");
+            assert!(steps_kept < 2 * n, "step {step}: {steps_kept}");
+            assert_eq!(now.last().unwrap().content, format!("state {step}"));
+            if let Some(p) = &previous {
+                if now.len() > p.len() && now[..p.len()] == p[..] {
+                    extensions += 1;
+                }
+            }
+            last.push(Message::assistant(format!("reply {step}")));
+            previous = Some(last.request());
+        }
+        // 11 requests after the first; the window jumps at steps 6 and 9
+        // (len 6, 9, 12 -> starts 3, 6, 9; len 3 starts at 0).
+        assert_eq!(
+            extensions,
+            11 - 3,
+            "the window moved more often than every n steps"
+        );
     }
 }

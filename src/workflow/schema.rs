@@ -311,7 +311,9 @@ pub enum Provider {
     Replay,
 }
 
-/// How much history each LLM call sees: `"all"` or `"last:N"` (N >= 1).
+/// How much history each LLM call sees: `"all"` or `"last:N"` (N >= 1):
+/// at least the last N exchanges, dropped N at a time (so N to 2N - 1) to
+/// keep the server's prompt cache valid (see `llm::Conversation`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Memory {
     #[default]
