@@ -366,12 +366,29 @@ fn writeln_json(out: &mut dyn Write, value: &impl Serialize) -> Result<(), Error
 }
 
 #[derive(Debug, clap::Args)]
+#[command(
+    after_help = "One run directory: its figures, steps.png/svg (per step of the LLM phase, \
+else the last iteration's rollouts) and iterations.png/svg (LGC, CRTO), in RUN_DIR/plots unless \
+--out is given.\n\nSeveral run directories, or folders holding runs (searched like crto \
+compare): the same two figures with one line per run (e.g. LCCT with different LLMs, the \
+paper's Fig. 3), in plots/ in the current directory unless --out is given; paths that are \
+missing or hold no run are warned about and skipped."
+)]
 pub struct PlotArgs {
-    /// The run directory (runs/<name>/<timestamp>-s<seed>), finished or not.
-    pub run_dir: PathBuf,
-    /// Folder for the figures (default: RUN_DIR/plots).
+    /// Run directories (runs/<name>/<timestamp>-s<seed>), finished or not,
+    /// or folders searched for them.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    pub run_dirs: Vec<PathBuf>,
+    /// Folder for the figures (default: RUN_DIR/plots for one run directory,
+    /// plots/ in the current directory for several runs).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Several runs: make the legend labels from this resolved workflow key,
+    /// e.g. --label llm.model (repeatable). Default: the LLM's model (or
+    /// provider, when not openai; the method for LGC), the method where
+    /// methods differ and the seed where seeds differ.
+    #[arg(long = "label", value_name = "KEY")]
+    pub labels: Vec<String>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -407,8 +424,13 @@ fn write_stdout(out: &mut dyn Write, text: &str) -> Result<(), Error> {
 }
 
 fn plot_command(args: &PlotArgs, out: &mut dyn Write) -> Result<(), Error> {
-    let files =
-        crate::report::plot::plot_run(&args.run_dir, args.out.as_deref()).map_err(report_error)?;
+    let files = crate::report::plot::plot(
+        &args.run_dirs,
+        args.out.as_deref(),
+        &args.labels,
+        &mut |w| eprintln!("warning: {w}"),
+    )
+    .map_err(report_error)?;
     let text: String = files.iter().map(|f| format!("{}\n", f.display())).collect();
     write_stdout(out, &text)
 }

@@ -23,10 +23,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::ReportError;
 use super::figure::{Figure, LegendEntry, Panel, Series, color};
 use super::plot::ITERATION_QUANTITIES;
-use super::runs::{FinalValues, RunData, find_run_dirs};
+use super::runs::{FinalValues, RunData, load_runs};
+use super::{ReportError, count};
 use crate::runner::IterationMetrics;
 
 /// The success rate the table's "iterations to success" column waits for.
@@ -227,19 +227,26 @@ pub fn compare(
     by: &[String],
     warn: &mut dyn FnMut(&str),
 ) -> Result<CompareReport, ReportError> {
-    let runs = load_runs(paths, warn);
+    let runs = load_runs(
+        paths,
+        &|run| {
+            run.final_values()
+                .is_none()
+                .then(|| "has no completed iteration and no LLM step yet".to_owned())
+        },
+        warn,
+    );
     if runs.is_empty() {
         return Err(ReportError::NothingUsable {
-            paths: paths
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", "),
+            paths: super::joined(paths),
         });
     }
     for key in by {
         if runs.iter().all(|r| r.key(key).is_none()) {
-            return Err(ReportError::UnknownKey { key: key.clone() });
+            return Err(ReportError::UnknownKey {
+                flag: "--by",
+                key: key.clone(),
+            });
         }
     }
     let groups = group_runs(&runs, by);
@@ -258,36 +265,6 @@ pub fn compare(
         files,
         runs: runs.len(),
     })
-}
-
-/// Every usable run under `paths`, each path's problems warned about.
-fn load_runs(paths: &[PathBuf], warn: &mut dyn FnMut(&str)) -> Vec<RunData> {
-    let mut runs = Vec::new();
-    for path in paths {
-        if !path.exists() {
-            warn(&format!("{} does not exist; skipped", path.display()));
-            continue;
-        }
-        let dirs = find_run_dirs(path);
-        if dirs.is_empty() {
-            warn(&format!(
-                "{} is not a crto run directory and holds none (no folder with workflow.toml and events.jsonl or iterations.csv); skipped",
-                path.display()
-            ));
-            continue;
-        }
-        for dir in dirs {
-            match RunData::load(&dir) {
-                Ok(run) if run.final_values().is_none() => warn(&format!(
-                    "{} has no completed iteration and no LLM step yet; skipped",
-                    dir.display()
-                )),
-                Ok(run) => runs.push(run),
-                Err(e) => warn(&format!("{e}; skipped")),
-            }
-        }
-    }
-    runs
 }
 
 /// For each of the per-iteration quantities (in
@@ -383,9 +360,10 @@ pub fn figure(groups: &[Group], runs: usize) -> Figure {
     };
     Figure {
         title: format!(
-            "crto compare: {runs} runs{partial_note}, {} groups, {} tasks",
-            labels.len(),
-            tasks.len()
+            "crto compare: {}{partial_note}, {}, {}",
+            count(runs, "run"),
+            count(labels.len(), "group"),
+            count(tasks.len(), "task")
         ),
         columns: 3,
         panels,

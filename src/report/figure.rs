@@ -101,15 +101,34 @@ const PANEL_W: u32 = 520;
 const PANEL_H: u32 = 380;
 const TITLE_H: u32 = 64;
 const LEGEND_ROW_H: u32 = 26;
+/// At most this many legend entries side by side.
 const LEGEND_PER_ROW: usize = 4;
+/// The room a legend entry takes besides its label (its line, the gaps),
+/// and a label's width per character (DejaVu Sans at 15 px, a little wide).
+const LEGEND_ENTRY_PAD: u32 = 66;
+const LEGEND_CHAR_W: u32 = 9;
 
 impl Figure {
     fn rows(&self) -> usize {
         self.panels.len().div_ceil(self.columns.max(1))
     }
 
+    /// Legend entries per row: up to four, fewer where the longest label
+    /// would run into its neighbour.
+    fn legend_per_row(&self) -> usize {
+        let longest = self
+            .legend
+            .iter()
+            .map(|e| e.label.chars().count() as u32)
+            .max()
+            .unwrap_or(0);
+        let width = self.columns.max(1) as u32 * PANEL_W;
+        let fits = width / (LEGEND_ENTRY_PAD + LEGEND_CHAR_W * longest).max(1);
+        (fits as usize).clamp(1, LEGEND_PER_ROW)
+    }
+
     fn legend_h(&self) -> u32 {
-        let rows = self.legend.len().div_ceil(LEGEND_PER_ROW) as u32;
+        let rows = self.legend.len().div_ceil(self.legend_per_row()) as u32;
         let caption = u32::from(self.caption.is_some());
         if rows + caption == 0 {
             0
@@ -176,8 +195,9 @@ impl Figure {
             draw_panel(panel, cell)?;
         }
         let mut y = 8;
-        for row in self.legend.chunks(LEGEND_PER_ROW) {
-            let slot = width as i32 / LEGEND_PER_ROW as i32;
+        let per_row = self.legend_per_row();
+        for row in self.legend.chunks(per_row) {
+            let slot = width as i32 / per_row as i32;
             for (i, entry) in row.iter().enumerate() {
                 let x = 20 + i as i32 * slot;
                 let mid = y + LEGEND_ROW_H as i32 / 2 - 2;
@@ -382,5 +402,17 @@ mod tests {
         assert_eq!(f.size(), (3 * PANEL_W, TITLE_H + 2 * PANEL_H));
         f.caption = Some("c".into());
         assert_eq!(f.size().1, TITLE_H + 2 * PANEL_H + LEGEND_ROW_H + 12);
+        // Four short labels share a row; long ones take a row each when
+        // two would not fit side by side.
+        let entry = |label: &str| LegendEntry {
+            label: label.to_owned(),
+            color: color(0),
+            dashed: false,
+        };
+        f.legend = vec![entry("a"); 4];
+        assert_eq!(f.size().1, TITLE_H + 2 * PANEL_H + 2 * LEGEND_ROW_H + 12);
+        f.columns = 2;
+        f.legend = vec![entry(&"x".repeat(60)); 2];
+        assert_eq!(f.size().1, TITLE_H + 2 * PANEL_H + 3 * LEGEND_ROW_H + 12);
     }
 }

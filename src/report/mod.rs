@@ -37,9 +37,13 @@ pub enum ReportError {
     )]
     NothingUsable { paths: String },
     #[error(
-        "--by {key}: no run's workflow.toml sets this key; name a resolved workflow key such as lqr.prior_ratio or llm.model (crto check --print FILE lists them)"
+        "nothing to plot: {paths} hold no usable crto run directory (a folder with workflow.toml and events.jsonl or iterations.csv that has at least one step or iteration); pass run directories or folders holding them"
     )]
-    UnknownKey { key: String },
+    NothingToPlotIn { paths: String },
+    #[error(
+        "{flag} {key}: no run's workflow.toml sets this key; name a resolved workflow key such as lqr.prior_ratio or llm.model (crto check --print FILE lists them)"
+    )]
+    UnknownKey { flag: &'static str, key: String },
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
         action: &'static str,
@@ -50,6 +54,24 @@ pub enum ReportError {
     Draw { path: PathBuf, message: String },
 }
 
+/// "1 run", "2 runs": `n` and the noun, plural unless `n` is 1.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+/// The paths given on the command line, for an error message.
+fn joined(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 impl ReportError {
     /// 2 for what the user fixes on the command line (a wrong path, a wrong
     /// key, a run with nothing in it yet), 1 for a failure to write.
@@ -58,5 +80,17 @@ impl ReportError {
             ReportError::Io { .. } | ReportError::Draw { .. } => 1,
             _ => 2,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::count;
+
+    #[test]
+    fn counts_are_singular_for_one() {
+        assert_eq!(count(1, "run"), "1 run");
+        assert_eq!(count(0, "run"), "0 runs");
+        assert_eq!(count(3, "task"), "3 tasks");
     }
 }

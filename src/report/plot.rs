@@ -10,20 +10,88 @@
 //!
 //! A run that did not finish is drawn with what it has, and its titles say
 //! so ("partial: 2 of 10 iterations").
+//!
+//! `crto plot RUN_DIR RUN_DIR...` (or a folder holding several runs) draws
+//! the same two figures with one line per run in every panel, each run in
+//! its own colour with a legend entry (see [`run_labels`] for the labels):
+//! several LLMs' LCCT runs on a task in one figure, as the paper's Fig. 3
+//! compares them. Runs of different lengths end where they end.
 
 use std::path::{Path, PathBuf};
 
-use super::ReportError;
-use super::figure::{Figure, Panel, Series, color};
-use super::runs::{RunData, Step};
+use super::figure::{Figure, LegendEntry, Panel, Series, color};
+use super::runs::{RunData, Step, find_run_dirs, is_run_dir, load_runs};
+use super::{ReportError, count};
 use crate::runner::IterationMetrics;
 
 /// The file stems `crto plot` writes (each as `.png` and `.svg`).
 pub const STEPS_STEM: &str = "steps";
 pub const ITERATIONS_STEM: &str = "iterations";
 
-/// The default output folder inside a run directory.
+/// The default output folder: inside the run directory for one run, in
+/// the current directory for several.
 pub const PLOTS_DIR: &str = "plots";
+
+/// `crto plot PATH...`: one run directory alone is drawn by [`plot_run`]
+/// (its own figures, by default into `RUN_DIR/plots/`); anything else
+/// (several paths, or a folder holding runs) by [`plot_runs`] (one line per
+/// run, by default into `plots/` in the current directory). `labels` are
+/// the `--label` keys, used only for several runs.
+pub fn plot(
+    paths: &[PathBuf],
+    out: Option<&Path>,
+    labels: &[String],
+    warn: &mut dyn FnMut(&str),
+) -> Result<Vec<PathBuf>, ReportError> {
+    // A single path that is no run and holds none is reported as today,
+    // by the loader of one run ("not a crto run directory").
+    if let [one] = paths
+        && (is_run_dir(one) || find_run_dirs(one).is_empty())
+    {
+        return plot_run(one, out);
+    }
+    let out = out.map_or_else(|| PathBuf::from(PLOTS_DIR), Path::to_path_buf);
+    plot_runs(paths, &out, labels, warn)
+}
+
+/// Draws the runs under `paths` into `out`, one line per run: the per-step
+/// figure, and the per-iteration one when a run has iterations. Paths that
+/// are missing or hold no run with a step or an iteration are reported
+/// through `warn` and skipped; with no such run at all it fails.
+pub fn plot_runs(
+    paths: &[PathBuf],
+    out: &Path,
+    labels: &[String],
+    warn: &mut dyn FnMut(&str),
+) -> Result<Vec<PathBuf>, ReportError> {
+    let runs = load_runs(
+        paths,
+        &|run| {
+            (step_source(run).is_none() && run.iterations.is_empty())
+                .then(|| "has no step and no completed iteration yet".to_owned())
+        },
+        warn,
+    );
+    if runs.is_empty() {
+        return Err(ReportError::NothingToPlotIn {
+            paths: super::joined(paths),
+        });
+    }
+    for key in labels {
+        if runs.iter().all(|r| r.key(key).is_none()) {
+            return Err(ReportError::UnknownKey {
+                flag: "--label",
+                key: key.clone(),
+            });
+        }
+    }
+    let names = run_labels(&runs, labels);
+    let mut written = Vec::new();
+    for (stem, figure) in overlay_figures(&runs, &names) {
+        written.extend(figure.write(out, stem)?);
+    }
+    Ok(written)
+}
 
 /// Draws the figures of the run in `run_dir` into `out` (default
 /// `RUN_DIR/plots/`); returns the paths written, PNG then SVG per figure.
@@ -152,7 +220,8 @@ enum StepSource<'a> {
 }
 
 impl StepSource<'_> {
-    fn series(&self, f: fn(&Step) -> f64) -> Series {
+    /// The line (and band) of quantity `f`, in the `i`-th colour.
+    fn series(&self, f: fn(&Step) -> f64, i: usize) -> Series {
         let (line, band) = match self {
             StepSource::Llm(steps) => (
                 steps.iter().map(|s| (s.step as f64, f(s))).collect(),
@@ -167,7 +236,7 @@ impl StepSource<'_> {
             }
         };
         Series {
-            color: color(0),
+            color: color(i),
             line,
             band,
             dashed: false,
@@ -176,42 +245,47 @@ impl StepSource<'_> {
     }
 }
 
-/// Per step: the LLM phase, else the last iteration's rollouts.
-pub fn steps_figure(run: &RunData) -> Option<Figure> {
-    let (what, source) = if !run.llm_steps.is_empty() {
-        (
+/// What the per-step figure draws of a run, in words, and its steps: the
+/// LLM phase, else the last iteration's rollouts; `None` without steps.
+fn step_source(run: &RunData) -> Option<(String, StepSource<'_>)> {
+    if !run.llm_steps.is_empty() {
+        return Some((
             format!("LLM phase, per step ({} steps)", run.llm_steps.len()),
             StepSource::Llm(&run.llm_steps),
-        )
+        ));
+    }
+    let it = run.last_iteration.as_ref()?;
+    if it.steps.is_empty() {
+        return None;
+    }
+    let mut rollouts: Vec<usize> = it.steps.iter().map(|s| s.rollout).collect();
+    rollouts.sort_unstable();
+    rollouts.dedup();
+    let state = if it.complete {
+        "last completed iteration"
     } else {
-        let it = run.last_iteration.as_ref()?;
-        if it.steps.is_empty() {
-            return None;
-        }
-        let mut rollouts: Vec<usize> = it.steps.iter().map(|s| s.rollout).collect();
-        rollouts.sort_unstable();
-        rollouts.dedup();
-        let state = if it.complete {
-            "last completed iteration"
-        } else {
-            "stopped while its rollouts ran"
-        };
-        (
-            format!(
-                "iteration {} ({state}), per step: mean of {} rollouts, band min–max",
-                it.iteration,
-                rollouts.len()
-            ),
-            StepSource::Rollouts(&it.steps),
-        )
+        "stopped while its rollouts ran"
     };
+    Some((
+        format!(
+            "iteration {} ({state}), per step: mean of {} rollouts, band min–max",
+            it.iteration,
+            rollouts.len()
+        ),
+        StepSource::Rollouts(&it.steps),
+    ))
+}
+
+/// Per step: the LLM phase, else the last iteration's rollouts.
+pub fn steps_figure(run: &RunData) -> Option<Figure> {
+    let (what, source) = step_source(run)?;
     let panels = STEP_QUANTITIES
         .iter()
         .map(|q| Panel {
             title: format!("{}: {} on {}", q.name, run.method, run.task),
             x_label: "step".to_owned(),
             y_label: q.y_label.to_owned(),
-            series: vec![source.series(q.of)],
+            series: vec![source.series(q.of, 0)],
             y_range: q.y_range,
         })
         .collect();
@@ -222,6 +296,21 @@ pub fn steps_figure(run: &RunData) -> Option<Figure> {
         legend: Vec::new(),
         caption: None,
     })
+}
+
+/// A run's line of a per-iteration quantity, in the `i`-th colour.
+fn iteration_series(run: &RunData, f: fn(&IterationMetrics) -> f64, i: usize) -> Series {
+    Series {
+        color: color(i),
+        line: run
+            .iterations
+            .iter()
+            .map(|m| (m.iteration as f64, f(m)))
+            .collect(),
+        band: Vec::new(),
+        dashed: false,
+        markers: true,
+    }
 }
 
 /// (step, mean, min, max) of a quantity over the rollouts, by step.
@@ -252,17 +341,7 @@ pub fn iterations_figure(run: &RunData) -> Option<Figure> {
             title: format!("{}: {} on {}", q.name, run.method, run.task),
             x_label: "iteration".to_owned(),
             y_label: q.y_label.to_owned(),
-            series: vec![Series {
-                color: color(0),
-                line: run
-                    .iterations
-                    .iter()
-                    .map(|m| (m.iteration as f64, (q.of)(m)))
-                    .collect(),
-                band: Vec::new(),
-                dashed: false,
-                markers: true,
-            }],
+            series: vec![iteration_series(run, q.of, 0)],
             y_range: q.y_range,
         })
         .collect();
@@ -274,6 +353,255 @@ pub fn iterations_figure(run: &RunData) -> Option<Figure> {
         columns: 3,
         panels,
         legend: Vec::new(),
+        caption: None,
+    })
+}
+
+/// The value of a `--label` key in a run whose workflow does not set it.
+const UNSET: &str = "(unset)";
+
+/// Whether a run's method has an LLM phase (LCCT and CRTO do, LGC not).
+fn has_llm_phase(run: &RunData) -> bool {
+    run.method != "lgc"
+}
+
+/// A model name as a legend shows it: its last path part, without a
+/// `.gguf` ending ("models/qwen2.5-7b-instruct.gguf" is
+/// "qwen2.5-7b-instruct").
+pub fn short_model(model: &str) -> &str {
+    let last = model.rsplit('/').next().unwrap_or(model);
+    last.strip_suffix(".gguf").unwrap_or(last)
+}
+
+/// The legend labels of several runs, one per run, in order.
+///
+/// With `keys` (`--label`), each key's value ("model=smollm2-135m-instruct
+/// seed=2", the last part of each key); a run without an LLM phase (LGC)
+/// shows its method in place of its `llm.*` keys. Without keys: the method
+/// where the runs' methods differ; the LLM, which is the model of an
+/// `openai` provider and else the provider's name (`scripted`, `replay`:
+/// they use no model), or for a run without an LLM phase its method; and
+/// `seed=N` where the runs' seeds differ. Labels that still coincide get
+/// their run directory's name added.
+pub fn run_labels(runs: &[RunData], keys: &[String]) -> Vec<String> {
+    let differ = |f: &dyn Fn(&RunData) -> String| {
+        runs.iter()
+            .map(f)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            > 1
+    };
+    let methods_differ = differ(&|r| r.method.clone());
+    let seeds_differ = differ(&|r| r.seed.to_string());
+    let mut labels: Vec<String> = runs
+        .iter()
+        .map(|run| {
+            let mut parts: Vec<String> = Vec::new();
+            let mut push = |part: String| {
+                if !parts.contains(&part) {
+                    parts.push(part);
+                }
+            };
+            if keys.is_empty() {
+                if methods_differ {
+                    push(run.method.clone());
+                }
+                if has_llm_phase(run) {
+                    let provider = run.key("llm.provider").unwrap_or_else(|| UNSET.to_owned());
+                    match (provider.as_str(), run.key("llm.model")) {
+                        ("openai", Some(model)) => push(short_model(&model).to_owned()),
+                        _ => push(provider),
+                    }
+                } else {
+                    push(run.method.clone());
+                }
+                if seeds_differ {
+                    push(format!("seed={}", run.seed));
+                }
+            } else {
+                for key in keys {
+                    if key.starts_with("llm.") && !has_llm_phase(run) {
+                        push(run.method.clone());
+                        continue;
+                    }
+                    let short = key.rsplit('.').next().unwrap_or(key);
+                    let value = run.key(key).unwrap_or_else(|| UNSET.to_owned());
+                    let value = if key == "llm.model" {
+                        short_model(&value).to_owned()
+                    } else {
+                        value
+                    };
+                    push(format!("{short}={value}"));
+                }
+            }
+            parts.join(" ")
+        })
+        .collect();
+    let copies = labels.clone();
+    for (label, run) in labels.iter_mut().zip(runs) {
+        if copies.iter().filter(|l| *l == label).count() > 1 {
+            let dir = run.dir.file_name().map_or_else(
+                || run.dir.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            label.push_str(&format!(" ({dir})"));
+        }
+    }
+    labels
+}
+
+/// The figures of several runs with one line per run, `labels[i]` naming
+/// run `i` (whose colour is the `i`-th in both figures): per step when a
+/// run has steps, per iteration when a run has iterations.
+pub fn overlay_figures(runs: &[RunData], labels: &[String]) -> Vec<(&'static str, Figure)> {
+    let mut out = Vec::new();
+    if let Some(f) = overlay_steps_figure(runs, labels) {
+        out.push((STEPS_STEM, f));
+    }
+    if let Some(f) = overlay_iterations_figure(runs, labels) {
+        out.push((ITERATIONS_STEM, f));
+    }
+    out
+}
+
+/// The runs' tasks, each once, in name order.
+fn tasks_of<'a>(runs: impl Iterator<Item = &'a RunData>) -> Vec<&'a str> {
+    let mut tasks: Vec<&str> = runs.map(|r| r.task.as_str()).collect();
+    tasks.sort_unstable();
+    tasks.dedup();
+    tasks
+}
+
+/// The title of a figure of several runs: how many (and how many of them
+/// partial), on which tasks, and what is drawn.
+fn overlay_title(drawn: &[&RunData], what: &str) -> String {
+    let partial = drawn.iter().filter(|r| r.is_partial()).count();
+    let partial = if partial > 0 {
+        format!(" ({partial} of them partial)")
+    } else {
+        String::new()
+    };
+    format!(
+        "crto plot: {}{partial} on {}\n{what}",
+        count(drawn.len(), "run"),
+        tasks_of(drawn.iter().copied()).join(", ")
+    )
+}
+
+/// A legend entry for run `i`, "(partial)" added to a run that did not
+/// finish.
+fn overlay_entry(run: &RunData, label: &str, i: usize) -> LegendEntry {
+    LegendEntry {
+        label: if run.is_partial() {
+            format!("{label} (partial)")
+        } else {
+            label.to_owned()
+        },
+        color: color(i),
+        dashed: false,
+    }
+}
+
+/// A panel title: the quantity, and the task when all runs have one.
+fn overlay_panel_title(name: &str, tasks: &[&str]) -> String {
+    match tasks {
+        [task] => format!("{name} on {task}"),
+        _ => name.to_owned(),
+    }
+}
+
+/// Per step, one line per run with steps: its LLM phase, else its last
+/// iteration's mean over the rollouts (with a min–max band).
+pub fn overlay_steps_figure(runs: &[RunData], labels: &[String]) -> Option<Figure> {
+    let drawn: Vec<(usize, &RunData, StepSource)> = runs
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| step_source(r).map(|(_, s)| (i, r, s)))
+        .collect();
+    if drawn.is_empty() {
+        return None;
+    }
+    let tasks = tasks_of(drawn.iter().map(|d| d.1));
+    let panels = STEP_QUANTITIES
+        .iter()
+        .map(|q| Panel {
+            title: overlay_panel_title(q.name, &tasks),
+            x_label: "step".to_owned(),
+            y_label: q.y_label.to_owned(),
+            series: drawn.iter().map(|(i, _, s)| s.series(q.of, *i)).collect(),
+            y_range: q.y_range,
+        })
+        .collect();
+    let llm = drawn
+        .iter()
+        .filter(|d| matches!(d.2, StepSource::Llm(_)))
+        .count();
+    let (what, caption) = if llm == drawn.len() {
+        ("per step of each run's LLM phase".to_owned(), None)
+    } else {
+        (
+            "per step".to_owned(),
+            Some(
+                "line: the LLM phase; for a run without one, the mean over its last completed iteration's rollouts, band min–max"
+                    .to_owned(),
+            ),
+        )
+    };
+    let refs: Vec<&RunData> = drawn.iter().map(|d| d.1).collect();
+    Some(Figure {
+        title: overlay_title(&refs, &what),
+        columns: 2,
+        panels,
+        legend: drawn
+            .iter()
+            .map(|(i, r, _)| overlay_entry(r, &labels[*i], *i))
+            .collect(),
+        caption,
+    })
+}
+
+/// Per iteration, one line per run with iterations.
+pub fn overlay_iterations_figure(runs: &[RunData], labels: &[String]) -> Option<Figure> {
+    let drawn: Vec<(usize, &RunData)> = runs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| !r.iterations.is_empty())
+        .collect();
+    if drawn.is_empty() {
+        return None;
+    }
+    let tasks = tasks_of(drawn.iter().map(|d| d.1));
+    let panels = ITERATION_QUANTITIES
+        .iter()
+        .map(|q| Panel {
+            title: overlay_panel_title(q.name, &tasks),
+            x_label: "iteration".to_owned(),
+            y_label: q.y_label.to_owned(),
+            series: drawn
+                .iter()
+                .map(|(i, r)| iteration_series(r, q.of, *i))
+                .collect(),
+            y_range: q.y_range,
+        })
+        .collect();
+    let refs: Vec<&RunData> = drawn.iter().map(|d| d.1).collect();
+    let without = runs.len() - drawn.len();
+    let what = if without > 0 {
+        format!(
+            "per iteration ({} without iterations not drawn)",
+            count(without, "run")
+        )
+    } else {
+        "per iteration".to_owned()
+    };
+    Some(Figure {
+        title: overlay_title(&refs, &what),
+        columns: 3,
+        panels,
+        legend: drawn
+            .iter()
+            .map(|(i, r)| overlay_entry(r, &labels[*i], *i))
+            .collect(),
         caption: None,
     })
 }

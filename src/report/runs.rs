@@ -119,6 +119,53 @@ pub fn find_run_dirs(path: &Path) -> Vec<PathBuf> {
     found
 }
 
+/// Every run under `paths` (each a run directory or a folder searched for
+/// them, see [`find_run_dirs`]), in the order given. A path that is missing
+/// or holds no run, a run directory that does not load, a run met a second
+/// time (through two of the paths) and a run for which `skip` gives a reason
+/// are reported through `warn` (one line each) and left out.
+pub fn load_runs(
+    paths: &[PathBuf],
+    skip: &dyn Fn(&RunData) -> Option<String>,
+    warn: &mut dyn FnMut(&str),
+) -> Vec<RunData> {
+    let mut runs: Vec<RunData> = Vec::new();
+    let mut seen: Vec<PathBuf> = Vec::new();
+    for path in paths {
+        if !path.exists() {
+            warn(&format!("{} does not exist; skipped", path.display()));
+            continue;
+        }
+        let dirs = find_run_dirs(path);
+        if dirs.is_empty() {
+            warn(&format!(
+                "{} is not a crto run directory and holds none (no folder with workflow.toml and events.jsonl or iterations.csv); skipped",
+                path.display()
+            ));
+            continue;
+        }
+        for dir in dirs {
+            let same = std::fs::canonicalize(&dir).unwrap_or_else(|_| dir.clone());
+            if seen.contains(&same) {
+                warn(&format!(
+                    "{} was given more than once; used once",
+                    dir.display()
+                ));
+                continue;
+            }
+            seen.push(same);
+            match RunData::load(&dir) {
+                Ok(run) => match skip(&run) {
+                    Some(reason) => warn(&format!("{} {reason}; skipped", dir.display())),
+                    None => runs.push(run),
+                },
+                Err(e) => warn(&format!("{e}; skipped")),
+            }
+        }
+    }
+    runs
+}
+
 impl RunData {
     /// Reads a run directory; fails only when it is not one (no
     /// `workflow.toml`, or neither `events.jsonl` nor `iterations.csv`) or
