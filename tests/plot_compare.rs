@@ -8,7 +8,7 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
 use crto::report::compare::{FIGURE_STEM, TABLE_FILE};
-use crto::report::plot::{ITERATIONS_STEM, STEPS_STEM, figures};
+use crto::report::plot::{ITERATIONS_STEM, STEPS_STEM, figures, overlay_figures, run_labels};
 use crto::report::runs::RunData;
 use serde_json::Value;
 
@@ -311,6 +311,217 @@ fn plot_of_a_run_with_nothing_in_it_or_of_no_run_is_a_usage_error() {
     assert!(
         stderr.contains("is not a crto run directory (no workflow.toml)"),
         "{stderr}"
+    );
+}
+
+/// The files `crto plot` listed on stdout, one a line.
+fn listed(result: &Output) -> Vec<PathBuf> {
+    String::from_utf8_lossy(&result.stdout)
+        .lines()
+        .map(PathBuf::from)
+        .collect()
+}
+
+/// Checks the figures of several runs in `out` against those the library
+/// draws of `dirs` with `keys`: the stems expected, each PNG of its
+/// figure's size, each SVG with its title and legend. Returns the SVGs'
+/// text by stem.
+fn check_overlay(
+    dirs: &[&Path],
+    keys: &[String],
+    out: &Path,
+    stems: &[&str],
+) -> Vec<(String, String)> {
+    let runs: Vec<RunData> = dirs.iter().map(|d| RunData::load(d).unwrap()).collect();
+    let labels = run_labels(&runs, keys);
+    let expected = overlay_figures(&runs, &labels);
+    let got: Vec<&str> = expected.iter().map(|(stem, _)| *stem).collect();
+    assert_eq!(got, stems);
+    let mut svgs = Vec::new();
+    for (stem, figure) in &expected {
+        let png = out.join(format!("{stem}.png"));
+        assert_eq!(png_size(&png), figure.size(), "{}", png.display());
+        let svg = read(&out.join(format!("{stem}.svg")));
+        for line in figure.title.lines() {
+            assert!(svg.contains(line), "{stem}.svg lacks its title {line}");
+        }
+        for entry in &figure.legend {
+            assert!(
+                svg.contains(&entry.label),
+                "{stem}.svg lacks {}",
+                entry.label
+            );
+        }
+        svgs.push((stem.to_string(), svg));
+    }
+    svgs
+}
+
+#[test]
+fn plot_of_two_runs_draws_one_line_each_labelled_by_method_and_llm() {
+    let r = runs();
+    let out = tempfile::tempdir().unwrap();
+    let result = assert_ok(
+        crto()
+            .arg("plot")
+            .arg(&r.lcct)
+            .arg(&r.crto)
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let files = listed(&result);
+    let want: Vec<PathBuf> = ["steps.png", "steps.svg", "iterations.png", "iterations.svg"]
+        .iter()
+        .map(|f| out.path().join(f))
+        .collect();
+    assert_eq!(files, want);
+    let svgs = check_overlay(
+        &[&r.lcct, &r.crto],
+        &[],
+        out.path(),
+        &[STEPS_STEM, ITERATIONS_STEM],
+    );
+    // Both scripted, seed 1: the methods tell them apart.
+    let (steps, iterations) = (&svgs[0].1, &svgs[1].1);
+    assert!(steps.contains("lcct scripted"), "{steps}");
+    assert!(steps.contains("crto scripted"));
+    assert!(steps.contains("crto plot: 2 runs on button-press"));
+    assert!(steps.contains("per step of the LLM phase of each run"));
+    assert!(steps.contains("reachDist on button-press"));
+    // Two panels a row, a legend row under them.
+    assert_eq!(png_size(&want[0]), (2 * 520, 64 + 2 * 380 + 26 + 12));
+    // LCCT has no iterations: only CRTO is drawn per iteration.
+    assert!(iterations.contains("crto scripted"));
+    assert!(!iterations.contains("lcct scripted"));
+    assert!(iterations.contains("crto plot: 1 run on button-press"));
+    assert!(iterations.contains("1 run without iterations not drawn"));
+}
+
+#[test]
+fn plot_of_a_folder_of_runs_warns_about_bad_paths_and_draws_the_rest_into_plots() {
+    let r = runs();
+    let folder = r.lgc[0].parent().unwrap(); // seeds 1 and 2
+    let missing = r.root.join("no-such-run");
+    let not_a_run = tempfile::tempdir().unwrap();
+    let cwd = tempfile::tempdir().unwrap();
+    let result = assert_ok(
+        crto()
+            .current_dir(cwd.path())
+            .arg("plot")
+            .arg(folder)
+            .arg(&missing)
+            .arg(not_a_run.path())
+            .arg(&r.lgc[0]) // already in the folder
+            .arg(&r.killed),
+    );
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let warnings: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
+    assert_eq!(warnings.len(), 3, "{stderr}");
+    assert!(
+        warnings[0].contains(&missing.display().to_string())
+            && warnings[0].contains("does not exist"),
+        "{stderr}"
+    );
+    assert!(
+        warnings[1].contains(&not_a_run.path().display().to_string()),
+        "{stderr}"
+    );
+    assert!(warnings[2].contains("more than once"), "{stderr}");
+    // Several runs without --out: plots/ in the current directory.
+    let plots = cwd.path().join("plots");
+    assert_eq!(listed(&result).len(), 4, "{stderr}");
+    let svgs = check_overlay(
+        &[&r.lgc[0], &r.lgc[1], &r.killed],
+        &[],
+        &plots,
+        &[STEPS_STEM, ITERATIONS_STEM],
+    );
+    for (_, svg) in &svgs {
+        assert!(svg.contains("crto plot: 3 runs (1 of them partial) on button-press"));
+        assert!(svg.contains("lgc seed=1"));
+        assert!(svg.contains("lgc seed=2"));
+        assert!(svg.contains("lgc seed=3 (partial)"));
+    }
+    // LGC has no LLM phase: its rollouts' mean, as the caption says.
+    assert!(svgs[0].1.contains("for a run without one, the mean over"));
+}
+
+#[test]
+fn plot_labels_runs_by_the_keys_given() {
+    let r = runs();
+    let out = tempfile::tempdir().unwrap();
+    let keys = ["llm.model".to_owned(), "seed".to_owned()];
+    assert_ok(
+        crto()
+            .arg("plot")
+            .arg(&r.lgc[1])
+            .arg(&r.lcct)
+            .args(["--label", &keys[0], "--label", &keys[1], "--out"])
+            .arg(out.path()),
+    );
+    let svgs = check_overlay(
+        &[&r.lgc[1], &r.lcct],
+        &keys,
+        out.path(),
+        &[STEPS_STEM, ITERATIONS_STEM],
+    );
+    // LGC has no LLM: its method stands for llm.model.
+    assert!(svgs[0].1.contains("lgc seed=2"));
+    assert!(svgs[0].1.contains("model=smollm2-135m-instruct seed=1"));
+
+    let result = output(
+        crto()
+            .arg("plot")
+            .arg(&r.lgc[1])
+            .arg(&r.lcct)
+            .args(["--label", "llm.no_such_key", "--out"])
+            .arg(out.path()),
+    );
+    assert_eq!(result.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&result.stderr).contains("--label llm.no_such_key"));
+}
+
+#[test]
+fn plot_of_several_paths_with_no_run_exits_2_naming_them() {
+    let empty = tempfile::tempdir().unwrap();
+    let missing = empty.path().join("gone");
+    let out = empty.path().join("out");
+    let result = output(
+        crto()
+            .arg("plot")
+            .arg(empty.path())
+            .arg(&missing)
+            .arg("--out")
+            .arg(&out),
+    );
+    assert_eq!(result.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let error = stderr
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .unwrap_or("");
+    assert!(error.contains("nothing to plot"), "{stderr}");
+    assert!(error.contains(&missing.display().to_string()), "{stderr}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn compare_of_one_run_counts_in_the_singular() {
+    let out = tempfile::tempdir().unwrap();
+    assert_ok(
+        crto()
+            .arg("compare")
+            .arg(&runs().crto)
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let svg = read(&out.path().join(format!("{FIGURE_STEM}.svg")));
+    assert!(
+        svg.contains("crto compare: 1 run, 1 group, 1 task"),
+        "{svg}"
     );
 }
 

@@ -537,7 +537,7 @@ pub fn overlay_steps_figure(runs: &[RunData], labels: &[String]) -> Option<Figur
         .filter(|d| matches!(d.2, StepSource::Llm(_)))
         .count();
     let (what, caption) = if llm == drawn.len() {
-        ("per step of each run's LLM phase".to_owned(), None)
+        ("per step of the LLM phase of each run".to_owned(), None)
     } else {
         (
             "per step".to_owned(),
@@ -604,4 +604,79 @@ pub fn overlay_iterations_figure(runs: &[RunData], labels: &[String]) -> Option<
             .collect(),
         caption: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(dir: &str, method: &str, seed: u64, llm: &str) -> RunData {
+        let workflow: toml::Table = format!("method = \"{method}\"\nseed = {seed}\n[llm]\n{llm}\n")
+            .parse()
+            .unwrap();
+        RunData {
+            dir: PathBuf::from(dir),
+            name: format!("button-press-{method}"),
+            method: method.to_owned(),
+            task: "button-press".to_owned(),
+            seed,
+            workflow,
+            summary: None,
+            iterations: Vec::new(),
+            iterations_planned: 0,
+            llm_steps: Vec::new(),
+            last_iteration: None,
+            skipped_lines: 0,
+        }
+    }
+
+    const OPENAI: &str = "provider = \"openai\"\nmodel = \"models/Qwen2.5-7B-Instruct.gguf\"";
+    const SMOL: &str = "provider = \"openai\"\nmodel = \"smollm2-135m-instruct\"";
+    const SCRIPTED: &str = "provider = \"scripted\"\nmodel = \"smollm2-135m-instruct\"";
+
+    #[test]
+    fn default_labels_name_the_llm_and_what_differs() {
+        // The paper's Fig. 3: LCCT, one seed, different models.
+        let runs = [
+            run("a", "lcct", 1, OPENAI),
+            run("b", "lcct", 1, SMOL),
+            run("c", "lcct", 1, SCRIPTED),
+        ];
+        assert_eq!(
+            run_labels(&runs, &[]),
+            ["Qwen2.5-7B-Instruct", "smollm2-135m-instruct", "scripted"]
+        );
+        // Methods and seeds that differ are named; LGC is its method.
+        let runs = [
+            run("a", "crto", 1, SMOL),
+            run("b", "lgc", 2, SMOL),
+            run("c", "lcct", 1, SMOL),
+        ];
+        assert_eq!(
+            run_labels(&runs, &[]),
+            [
+                "crto smollm2-135m-instruct seed=1",
+                "lgc seed=2",
+                "lcct smollm2-135m-instruct seed=1"
+            ]
+        );
+    }
+
+    #[test]
+    fn labels_from_keys_and_labels_that_coincide() {
+        let runs = [
+            run("runs/x/t1-s1", "lcct", 1, OPENAI),
+            run("runs/x/t2-s1", "lcct", 1, OPENAI),
+            run("runs/y/t3-s3", "lgc", 3, OPENAI),
+        ];
+        let keys = ["llm.model".to_owned(), "llm.nope".to_owned()];
+        assert_eq!(
+            run_labels(&runs, &keys),
+            [
+                "model=Qwen2.5-7B-Instruct nope=(unset) (t1-s1)",
+                "model=Qwen2.5-7B-Instruct nope=(unset) (t2-s1)",
+                "lgc"
+            ]
+        );
+    }
 }
