@@ -43,8 +43,8 @@ pub fn plot(
     labels: &[String],
     warn: &mut dyn FnMut(&str),
 ) -> Result<Vec<PathBuf>, ReportError> {
-    // A single path that is no run and holds none is reported as today,
-    // by the loader of one run ("not a crto run directory").
+    // A single path that is no run and holds none is reported by the
+    // loader of one run ("not a crto run directory (no workflow.toml)").
     if let [one] = paths
         && (is_run_dir(one) || find_run_dirs(one).is_empty())
     {
