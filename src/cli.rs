@@ -40,7 +40,8 @@ pub enum Command {
     Expert(ExpertArgs),
     /// Open the terminal UI on a run directory (finished or still running).
     View(ViewArgs),
-    /// Draw a run's figures (per step, per iteration) as PNG and SVG.
+    /// Draw a run's figures (per step, per iteration) as PNG and SVG; several
+    /// runs are drawn one line each (the paper's Fig. 3: one LLM per line).
     Plot(PlotArgs),
     /// Compare runs: per task, each group's mean and spread over seeds
     /// against the iteration (PNG, SVG), and a markdown table.

@@ -101,6 +101,10 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
             "task.horizon=20",
             "--set",
             "llm.constrain=\"grammar\"",
+            // The paper's memory: the conversation only grows, so every
+            // call after the first is a cache hit but for the newest step.
+            "--set",
+            "llm.memory=\"all\"",
         ],
     );
     assert_ok(&run);
@@ -157,6 +161,8 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
             "workflows/button-press-lcct.toml",
             "--set",
             "task.horizon=20",
+            "--set",
+            "llm.memory=\"all\"",
             "--set",
             "llm.provider=\"replay\"",
             "--set",
