@@ -33,11 +33,11 @@ pub enum ReportError {
     )]
     NothingToPlot { dir: PathBuf },
     #[error(
-        "nothing to compare: {paths} hold no usable crto run directory (a folder with workflow.toml and iterations.csv or events.jsonl that has at least one iteration or LLM step); pass run directories or folders holding them"
+        "nothing to compare: no usable crto run directory in {paths} (a folder with workflow.toml and iterations.csv or events.jsonl that has at least one iteration or LLM step); pass run directories or folders holding them"
     )]
     NothingUsable { paths: String },
     #[error(
-        "nothing to plot: {paths} hold no usable crto run directory (a folder with workflow.toml and events.jsonl or iterations.csv that has at least one step or iteration); pass run directories or folders holding them"
+        "nothing to plot: no usable crto run directory in {paths} (a folder with workflow.toml and events.jsonl or iterations.csv that has at least one step or iteration); pass run directories or folders holding them"
     )]
     NothingToPlotIn { paths: String },
     #[error(
