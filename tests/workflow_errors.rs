@@ -158,7 +158,7 @@ fn unknown_key_suggests_the_close_one() {
             error(j, &format!("{LGC}\n[lqr]\niteratons = 3\n")),
             "w.toml: lqr.iteratons: unknown key (did you mean `iterations`?); allowed keys in [lqr]: \
              iterations, samples, kl_step, min_step_mult, max_step_mult, init, init_var, prior, \
-             prior_ratio, max_clusters, min_samples_per_cluster, max_samples, strength; rename or remove it"
+             prior_ratio, after_replay, max_clusters, min_samples_per_cluster, max_samples, strength; rename or remove it"
         );
     });
 }
@@ -192,7 +192,7 @@ fn unknown_key_from_the_environment_names_the_variable() {
             error(j, LGC),
             "w.toml: lqr.iteratons (from environment variable CRTO_LQR__ITERATONS): unknown key \
              (did you mean `iterations`?); allowed keys in [lqr]: iterations, samples, kl_step, \
-             min_step_mult, max_step_mult, init, init_var, prior, prior_ratio, max_clusters, \
+             min_step_mult, max_step_mult, init, init_var, prior, prior_ratio, after_replay, max_clusters, \
              min_samples_per_cluster, max_samples, strength; rename or remove it"
         );
     });
@@ -945,6 +945,7 @@ init = "lqr"
 init_var = 0.5
 prior = "gmm"
 prior_ratio = 1.0
+after_replay = "hold_end"
 max_clusters = 20
 min_samples_per_cluster = 40
 max_samples = 20

@@ -8,10 +8,11 @@ use super::RunError;
 use super::emitter::Emitter;
 use super::events::{ParseResult, Phase, RunEventKind};
 use super::lgc_phase::{LgcPolicy, Transition};
-use super::rollout::{ACTION_DIM, Policy, Rollout, State, state_of};
+use super::rollout::{ACTION_DIM, Policy, Rollout, STATE_DIM, State, state_of};
 use crate::lgc::LinearGaussianController;
 use crate::llm::ParseResult as LlmParse;
 use crate::sim::{Action, Env, Feedback};
+use crate::workflow::AfterReplay;
 
 /// Whatever chooses the LLM phase's actions: an LLM behind a provider, or a
 /// scripted expert through the same protocol.
@@ -100,13 +101,16 @@ pub struct LlmPrefix {
 }
 
 impl LlmPrefix {
-    pub fn new(rollout: &Rollout, replays: usize) -> LlmPrefix {
+    pub fn new(rollout: &Rollout, replays: usize, after: AfterReplay) -> LlmPrefix {
         let start = state_of(&rollout.feedback[0]);
         let end = state_of(rollout.last());
         LlmPrefix {
             actions: rollout.actions.clone(),
             replays,
-            offset: std::array::from_fn(|i| end[i] - start[i]),
+            offset: match after {
+                AfterReplay::HoldEnd => std::array::from_fn(|i| end[i] - start[i]),
+                AfterReplay::HoldStart => [0.0; STATE_DIM],
+            },
         }
     }
 }
@@ -114,12 +118,13 @@ impl LlmPrefix {
 /// CRTO's initial samples: the LLM's actions for its `actions.len()` steps,
 /// then the initial controller (with its exploration noise) for the rest.
 ///
-/// The initial controller holds the start state (GPS's `init_lqr`); after
-/// the prefix it is evaluated on the state shifted back by the prefix's
-/// displacement, so it explores around where the LLM left the arm instead
-/// of pulling the arm back to the start and undoing the LLM's progress.
-/// (The replay is deterministic: the same actions from the same reset reach
-/// the LLM's end state.)
+/// The initial controller holds the start state (GPS's `init_lqr`); with
+/// `lqr.after_replay = "hold_end"` (the default) it is evaluated after the
+/// prefix on the state shifted back by the prefix's displacement, so it
+/// explores around where the LLM left the arm instead of pulling the arm
+/// back to the start and undoing the LLM's progress. (The replay is
+/// deterministic: the same actions from the same reset reach the LLM's end
+/// state.)
 pub struct ReplayThen<'a> {
     pub prefix: &'a LlmPrefix,
     pub controller: &'a LinearGaussianController,
@@ -193,4 +198,85 @@ pub fn transitions(
             )
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{DMatrix, DVector};
+
+    use super::*;
+    use crate::runner::rollout::TCP;
+
+    fn feedback(step: usize, tcp: [f64; 3]) -> Feedback {
+        Feedback {
+            step,
+            qpos: [0.0; 7],
+            qvel: [0.0; 7],
+            reward: 0.0,
+            reach_dist: 0.1,
+            goal_dist: 0.1,
+            success: false,
+            tcp,
+            object: [0.0, 0.8, 0.1],
+            goal: [0.0, 0.9, 0.1],
+            hand_target: tcp,
+        }
+    }
+
+    /// u = -(tcp - start): a controller that holds the start, as
+    /// `init_lqr` builds it (zero covariance noise is not allowed, so the
+    /// tests pass zero noise instead).
+    fn hold(start: [f64; 3], horizon: usize) -> LinearGaussianController {
+        let mut gain = DMatrix::zeros(ACTION_DIM, STATE_DIM);
+        for i in 0..3 {
+            gain[(i, TCP + i)] = -1.0;
+        }
+        let mut x0 = DVector::zeros(STATE_DIM);
+        for i in 0..3 {
+            x0[TCP + i] = start[i];
+        }
+        let bias = -(&gain * &x0);
+        LinearGaussianController::new(
+            vec![gain; horizon],
+            vec![bias; horizon],
+            vec![DMatrix::identity(ACTION_DIM, ACTION_DIM); horizon],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn replays_then_holds_where_the_llm_left_the_arm_or_the_start() {
+        let start = [0.0, 0.6, 0.2];
+        let end = [0.05, 0.7, 0.15];
+        let llm = Rollout {
+            feedback: vec![
+                feedback(0, start),
+                feedback(1, [0.02, 0.65, 0.18]),
+                feedback(2, end),
+            ],
+            actions: vec![[1.0, 0.5, -0.5, -1.0], [0.3, 0.5, -0.2, -1.0]],
+        };
+        let controller = hold(start, 4);
+        let zero = [0.0; ACTION_DIM];
+        let at = |tcp: [f64; 3]| state_of(&feedback(2, tcp));
+        for (after, expect_at_end) in [
+            (AfterReplay::HoldEnd, [0.0, 0.0, 0.0, 0.0]),
+            (AfterReplay::HoldStart, [-0.05, -0.1, 0.05, 0.0]),
+        ] {
+            let prefix = LlmPrefix::new(&llm, 5, after);
+            let policy = ReplayThen {
+                prefix: &prefix,
+                controller: &controller,
+            };
+            // The LLM's actions first, whatever the state.
+            assert_eq!(policy.act(0, &at([9.0, 9.0, 9.0]), &zero), llm.actions[0]);
+            assert_eq!(policy.act(1, &at(start), &zero), llm.actions[1]);
+            // Then the controller: at the LLM's end state it is at rest
+            // (hold_end) or pulls back toward the start (hold_start).
+            let u = policy.act(2, &at(end), &zero);
+            for i in 0..ACTION_DIM {
+                assert!((u[i] - expect_at_end[i]).abs() < 1e-12, "{after:?}: {u:?}");
+            }
+        }
+    }
 }

@@ -162,7 +162,7 @@ pub fn run_workflow(
             }
             lgc.add_prior_transitions(&transitions(&rollout))?;
             let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
-            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays));
+            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays, wf.lqr.after_replay));
         }
         run_loop(
             &config,

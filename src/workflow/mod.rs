@@ -21,7 +21,8 @@ pub use error::{Location, WorkflowError};
 pub use load::{Overrides, load};
 pub use origin::{Origin, Origins};
 pub use schema::{
-    Constrain, CostConfig, Curvature, CustomTask, GoalAxis, InitKind, LlmConfig, LqrConfig, Memory,
-    Method, PriorKind, PromptsConfig, Provider, Ramp, RunConfig, TaskConfig, TaskKind, Workflow,
+    AfterReplay, Constrain, CostConfig, Curvature, CustomTask, GoalAxis, InitKind, LlmConfig,
+    LqrConfig, Memory, Method, PriorKind, PromptsConfig, Provider, Ramp, RunConfig, TaskConfig,
+    TaskKind, Workflow,
 };
 pub use validate::{SceneInspector, check, validate};

@@ -487,6 +487,20 @@ pub enum InitKind {
     Lqr,
 }
 
+/// What CRTO's replayed rollouts do after the LLM's H steps: the initial
+/// controller with its exploration noise, which holds a state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AfterReplay {
+    /// Hold where the LLM left the arm (the controller sees the state
+    /// shifted back by the LLM's displacement).
+    #[default]
+    HoldEnd,
+    /// Hold the start state, as the initial controller is built (GPS's
+    /// `init_lqr`): the arm is pulled back from where the LLM left it.
+    HoldStart,
+}
+
 /// The dynamics prior.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -514,6 +528,8 @@ pub struct LqrConfig {
     pub prior: PriorKind,
     /// Share of the initial rollouts that replay the LLM trajectory, 0..=1.
     pub prior_ratio: f64,
+    /// What the replayed rollouts do after the LLM's steps.
+    pub after_replay: AfterReplay,
     /// GMM prior: clusters, samples per cluster, samples kept, strength.
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
@@ -533,6 +549,7 @@ impl Default for LqrConfig {
             init_var: 0.5,
             prior: PriorKind::Gmm,
             prior_ratio: 1.0,
+            after_replay: AfterReplay::HoldEnd,
             max_clusters: 20,
             min_samples_per_cluster: 40,
             max_samples: 20,
