@@ -1,7 +1,7 @@
 //! Time of one full LGC iteration on the golden problem (T 200, nx 20, nu 4,
 //! N 5) with the GMM buffer full, split by part. Run: `cargo bench --bench lgc`.
 
-#[path = "../tests/lgc_common.rs"]
+#[path = "../tests/common/lgc.rs"]
 mod common;
 
 use std::time::{Duration, Instant};

@@ -2,17 +2,12 @@
 //! code 2 (the messages themselves are pinned in workflow_errors.rs).
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
 
 fn crto(dir: &Path, args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(dir).args(args);
-    for (key, _) in std::env::vars() {
-        if key.starts_with("CRTO_") {
-            cmd.env_remove(key);
-        }
-    }
-    cmd.output().unwrap()
+    common::crto().current_dir(dir).args(args).output().unwrap()
 }
 
 fn stderr(out: &Output) -> String {

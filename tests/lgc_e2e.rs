@@ -2,7 +2,7 @@
 //! system and noise as GPS's run, 10 LGC iterations, exact expected cost of
 //! each controller on the true system.
 
-#[path = "lgc_common.rs"]
+#[path = "common/lgc.rs"]
 mod common;
 
 use common::*;

@@ -2,7 +2,7 @@
 //! (`shared/golden/gps-lqr`): dynamics fit under the dumped prior, initial
 //! state, cost expansion, backward pass at the dumped η, and the η search.
 
-#[path = "lgc_common.rs"]
+#[path = "common/lgc.rs"]
 mod common;
 
 use common::*;

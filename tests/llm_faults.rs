@@ -13,6 +13,8 @@ use crto::llm::{ClientConfig, Conversation, LlmError, LlmSession, Message, OpenA
 use crto::sim::Feedback;
 use crto::workflow::{Constrain, LlmConfig, Memory};
 
+mod common;
+
 #[derive(Clone)]
 struct Canned {
     status: u16,
@@ -472,9 +474,8 @@ fn a_prompt_past_the_context_window_says_to_shorten_the_memory() {
 /// returns the exit code, stderr and the run directory.
 fn run_against(base_url: &str, extra: &[&str]) -> (i32, String, tempfile::TempDir) {
     let out = tempfile::tempdir().unwrap();
-    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["run", "workflows/button-press-crto.toml", "--headless"])
+    let mut cmd = common::crto();
+    cmd.args(["run", "workflows/button-press-crto.toml", "--headless"])
         .args(["--set", &format!("llm.base_url=\"{base_url}\"")])
         .args(["--set", "llm.steps=3", "--set", "lqr.iterations=1"])
         .args(["--set", "llm.timeout_s=2", "--set", "llm.retries=1"]);

@@ -3,7 +3,6 @@
 //! which `scripts/test.sh` does before the tests), through the real binary.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::Value;
 
@@ -13,23 +12,19 @@ const SECRET: &str = "sk-crto-test-4f1b9a2e-never-written";
 /// prompt cache, so they take turns.
 static SERVER: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+mod common;
+
 fn crto(out: &Path, args: &[&str]) -> std::process::Output {
-    let out = &out.join("runs");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR"))
+    common::crto()
         .args(args)
         .arg("--headless")
         .arg("--out")
-        .arg(out)
+        .arg(out.join("runs"))
         // The local server ignores the key; it is here to prove that no
         // artifact ever holds it.
-        .env("OPENAI_API_KEY", SECRET);
-    for (key, _) in std::env::vars() {
-        if key.starts_with("CRTO_") {
-            cmd.env_remove(key);
-        }
-    }
-    cmd.output().unwrap()
+        .env("OPENAI_API_KEY", SECRET)
+        .output()
+        .unwrap()
 }
 
 fn server_is_up() {

@@ -12,17 +12,8 @@ use crto::report::plot::{ITERATIONS_STEM, STEPS_STEM, figures, overlay_figures, 
 use crto::report::runs::RunData;
 use serde_json::Value;
 
-fn crto() -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
-    // The workflows read CRTO_* variables: keep the caller's out of the tests.
-    for (key, _) in std::env::vars() {
-        if key.starts_with("CRTO_") {
-            cmd.env_remove(key);
-        }
-    }
-    cmd
-}
+mod common;
+use common::crto;
 
 fn output(cmd: &mut Command) -> Output {
     cmd.output().unwrap()
@@ -485,30 +476,6 @@ fn plot_labels_runs_by_the_keys_given() {
 }
 
 #[test]
-fn plot_of_several_paths_with_no_run_exits_2_naming_them() {
-    let empty = tempfile::tempdir().unwrap();
-    let missing = empty.path().join("gone");
-    let out = empty.path().join("out");
-    let result = output(
-        crto()
-            .arg("plot")
-            .arg(empty.path())
-            .arg(&missing)
-            .arg("--out")
-            .arg(&out),
-    );
-    assert_eq!(result.status.code(), Some(2));
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    let error = stderr
-        .lines()
-        .find(|l| l.starts_with("error:"))
-        .unwrap_or("");
-    assert!(error.contains("nothing to plot"), "{stderr}");
-    assert!(error.contains(&missing.display().to_string()), "{stderr}");
-    assert!(!out.exists());
-}
-
-#[test]
 fn compare_of_one_run_counts_in_the_singular() {
     let out = tempfile::tempdir().unwrap();
     assert_ok(
@@ -646,25 +613,30 @@ fn compare_by_a_workflow_key_splits_the_groups() {
 }
 
 #[test]
-fn compare_with_nothing_usable_exits_2_naming_the_paths() {
-    let empty = tempfile::tempdir().unwrap();
-    let missing = empty.path().join("gone");
-    let out = empty.path().join("out");
-    let result = output(
-        crto()
-            .arg("compare")
-            .arg(empty.path())
-            .arg(&missing)
-            .arg("--out")
-            .arg(&out),
-    );
-    assert_eq!(result.status.code(), Some(2));
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    let error = stderr
-        .lines()
-        .find(|l| l.starts_with("error:"))
-        .unwrap_or("");
-    assert!(error.contains("nothing to compare"), "{stderr}");
-    assert!(error.contains(&missing.display().to_string()), "{stderr}");
-    assert!(!out.join(TABLE_FILE).exists());
+fn plot_and_compare_with_nothing_usable_exit_2_naming_the_paths() {
+    for (command, message) in [
+        ("plot", "nothing to plot"),
+        ("compare", "nothing to compare"),
+    ] {
+        let empty = tempfile::tempdir().unwrap();
+        let missing = empty.path().join("gone");
+        let out = empty.path().join("out");
+        let result = output(
+            crto()
+                .arg(command)
+                .arg(empty.path())
+                .arg(&missing)
+                .arg("--out")
+                .arg(&out),
+        );
+        assert_eq!(result.status.code(), Some(2), "{command}");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        let error = stderr
+            .lines()
+            .find(|l| l.starts_with("error:"))
+            .unwrap_or("");
+        assert!(error.contains(message), "{stderr}");
+        assert!(error.contains(&missing.display().to_string()), "{stderr}");
+        assert!(!out.exists(), "{command} wrote {}", out.display());
+    }
 }

@@ -7,17 +7,8 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-fn crto() -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
-    // The workflows read CRTO_* variables: keep the caller's out of the tests.
-    for (key, _) in std::env::vars() {
-        if key.starts_with("CRTO_") {
-            cmd.env_remove(key);
-        }
-    }
-    cmd
-}
+mod common;
+use common::crto;
 
 /// Runs a command to completion; on failure shows what it printed.
 fn assert_runs(cmd: &mut Command) {

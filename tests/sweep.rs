@@ -9,16 +9,8 @@ use crto::sweep::experiment::Experiment;
 use crto::sweep::grid::{self, Axis};
 use crto::sweep::{self as sweep, IndexLine};
 
-fn crto() -> Command {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crto"));
-    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
-    for (key, _) in std::env::vars() {
-        if key.starts_with("CRTO_") {
-            cmd.env_remove(key);
-        }
-    }
-    cmd
-}
+mod common;
+use common::crto;
 
 fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
