@@ -31,8 +31,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run a workflow: the LQR loop in MuJoCo, in the terminal UI on a
-    /// terminal, else with progress lines on stderr.
+    /// Run a workflow (its method: lgc, crto or lcct) in MuJoCo, in the
+    /// terminal UI on a terminal, else with progress lines on stderr.
     Run(RunArgs),
     /// Validate a workflow (schema, files, scene sites) without running it.
     Check(CheckArgs),
@@ -276,8 +276,10 @@ fn parse_tasks(task: &str) -> Result<Vec<TaskKind>, Error> {
         return Ok(TaskKind::ALL.to_vec());
     }
     TaskKind::from_name(task).map(|k| vec![k]).ok_or_else(|| {
+        let names: Vec<&str> = TaskKind::ALL.iter().map(|k| k.name()).collect();
         Error::Usage(format!(
-            "unknown task `{task}` for --task; allowed: button-press, drawer-close, window-close, all"
+            "unknown task `{task}` for --task; allowed: {}, all",
+            names.join(", ")
         ))
     })
 }

@@ -57,7 +57,6 @@ impl Error {
             },
             Error::Workflow(e) => e.exit_code(),
             Error::Interrupted | Error::SweepInterrupted => 130,
-            Error::Run(RunFailure::Unsupported(_)) => 2,
             Error::Run(RunFailure::Setup(RunError::Sim(e))) => sim_exit_code(e),
             // Before the run: prompts, demos, the replay transcript.
             Error::Run(RunFailure::Setup(RunError::Llm(_))) => 2,

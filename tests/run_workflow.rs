@@ -119,7 +119,7 @@ fn lgc_solves_button_press() {
             .arg(out.path()),
     );
     let dir = run_dir(out.path());
-    let rows = crto::runner::run::read_iterations(&dir);
+    let rows = crto::runner::RunFiles::new(&dir).iterations();
     for m in &rows {
         println!(
             "iteration {}: success {:.2}, goalDist {:.4}, reachDist {:.4}",
@@ -314,7 +314,7 @@ fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
     );
     // prior_ratio 1: every first-iteration rollout replays the expert's 20
     // steps, so the first batch already succeeds.
-    let rows = crto::runner::run::read_iterations(&dir);
+    let rows = crto::runner::RunFiles::new(&dir).iterations();
     assert_eq!(rows.len(), 3);
     assert!(
         rows[0].success_rate >= 0.9,
@@ -346,7 +346,8 @@ fn crto_with_the_scripted_provider_reaches_0_9_by_iteration_3_on_every_task() {
         );
         let dir = run_dir(out.path());
         let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
-        let rates: Vec<f64> = crto::runner::run::read_iterations(&dir)
+        let rates: Vec<f64> = crto::runner::RunFiles::new(&dir)
+            .iterations()
             .iter()
             .map(|m| m.success_rate)
             .collect();

@@ -12,9 +12,11 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::add_scaled;
 use super::error::LgcError;
-use super::sample::{SampleSet, Trajectory};
+use super::sample::Trajectory;
+
+pub use super::cost_model::QuadraticCostModel;
+use crate::types::choice;
 
 /// ℓ_t and its derivatives at one (x_t, u_t); terms add into it.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,7 +47,7 @@ impl StepCost {
         }
     }
 
-    fn clear(&mut self) {
+    pub(super) fn clear(&mut self) {
         self.l = 0.0;
         self.lx.fill(0.0);
         self.lu.fill(0.0);
@@ -80,19 +82,21 @@ pub trait Cost {
     }
 }
 
-/// Shape of GPS's ramp `r_t` (`cost_utils.get_ramp_multiplier`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RampKind {
-    /// r_t = 1
-    #[default]
-    Constant,
-    /// r_t = (t+1)/T
-    Linear,
-    /// r_t = ((t+1)/T)²
-    Quadratic,
-    /// r_t = 1 at t = T-1, 0 elsewhere
-    FinalOnly,
+choice! {
+    /// Shape of GPS's ramp `r_t` (`cost_utils.get_ramp_multiplier`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum RampKind {
+        /// r_t = 1
+        #[default]
+        Constant,
+        /// r_t = (t+1)/T
+        Linear,
+        /// r_t = ((t+1)/T)²
+        Quadratic,
+        /// r_t = 1 at t = T-1, 0 elsewhere
+        FinalOnly,
+    }
 }
 
 /// The ramp r_t, with `r_{T-1} *= final_multiplier` (GPS's `wp_final_multiplier`).
@@ -226,24 +230,26 @@ pub struct DistanceCost {
     pub curvature: Curvature,
 }
 
-/// The Hessian a [`DistanceCost`] reports.
-///
-/// The log term is concave along the residual for d² > α, so the exact Hessian
-/// is indefinite in a band around the target (with GPS's mjc weights, for
-/// d between ~3 mm and 10 cm). The LQR copes (η rises until Q_uu is positive
-/// definite), but on a point mass that band made the iterates oscillate
-/// around the goal (tests/lgc_distance.rs). `NonNegative` clamps the radial
-/// curvature c1 − β d² at 0, a Gauss-Newton-like model that keeps ℓ's value and
-/// gradient exact. (GPS's dropped factor 2 happens to have the same effect:
-/// its radial curvature is 2·l2·α/(d²+α)² ≥ 0.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Curvature {
-    /// the exact second derivative
-    #[default]
-    Exact,
-    /// the exact one with negative radial curvature clamped to 0 (positive semi-definite)
-    NonNegative,
+choice! {
+    /// The Hessian a [`DistanceCost`] reports.
+    ///
+    /// The log term is concave along the residual for d² > α, so the exact Hessian
+    /// is indefinite in a band around the target (with GPS's mjc weights, for
+    /// d between ~3 mm and 10 cm). The LQR copes (η rises until Q_uu is positive
+    /// definite), but on a point mass that band made the iterates oscillate
+    /// around the goal (tests/lgc_distance.rs). `NonNegative` clamps the radial
+    /// curvature c1 − β d² at 0, a Gauss-Newton-like model that keeps ℓ's value and
+    /// gradient exact. (GPS's dropped factor 2 happens to have the same effect:
+    /// its radial curvature is 2·l2·α/(d²+α)² ≥ 0.)
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum Curvature {
+        /// the exact second derivative
+        #[default]
+        Exact,
+        /// the exact one with negative radial curvature clamped to 0 (positive semi-definite)
+        NonNegative,
+    }
 }
 
 impl Cost for DistanceCost {
@@ -360,70 +366,6 @@ impl Cost for CostSum {
         for term in &self.terms {
             term.add_step(t, h, x, u, out);
         }
-    }
-}
-
-/// The quadratic cost model about the origin, averaged over samples (GPS-SPEC §b.4):
-/// ℓ_t(y) ≈ cc_t + c_tᵀ y + ½ yᵀ C_t y, with y = [x; u] (ny = nx + nu).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct QuadraticCostModel {
-    /// cc_t, T
-    pub cc: Vec<f64>,
-    /// c_t, T × ny
-    pub c: Vec<DVector<f64>>,
-    /// C_t, T × ny × ny
-    pub cm: Vec<DMatrix<f64>>,
-}
-
-impl QuadraticCostModel {
-    pub fn horizon(&self) -> usize {
-        self.cc.len()
-    }
-
-    /// Expands `cost` about each sample and averages (GPS's `_eval_cost`):
-    /// `C_t = [[lxx, luxᵀ], [lux, luu]]`, `c_t = [lx; lu] − C_t ŷ_t`,
-    /// `cc_t = l_t − [lx; lu]ᵀ ŷ_t + ½ ŷ_tᵀ C_t ŷ_t`.
-    /// Also returns the raw per-sample costs `l[n][t]` (the Monte-Carlo cost).
-    pub fn expand(cost: &impl Cost, samples: &SampleSet) -> (Self, Vec<Vec<f64>>) {
-        let (horizon, nx, nu) = (samples.horizon(), samples.nx(), samples.nu());
-        let ny = nx + nu;
-        let inv_n = 1.0 / samples.len() as f64;
-        let mut model = Self {
-            cc: vec![0.0; horizon],
-            c: vec![DVector::zeros(ny); horizon],
-            cm: vec![DMatrix::zeros(ny, ny); horizon],
-        };
-        let mut raw = Vec::with_capacity(samples.len());
-        let mut step = StepCost::zeros(nx, nu);
-        let mut y = DVector::zeros(ny);
-        let mut grad = DVector::zeros(ny);
-        let mut cm = DMatrix::zeros(ny, ny);
-        let mut cy = DVector::zeros(ny);
-        for traj in samples.trajectories() {
-            let mut costs = Vec::with_capacity(horizon);
-            for t in 0..horizon {
-                step.clear();
-                cost.add_step(t, horizon, &traj.states[t], &traj.actions[t], &mut step);
-                costs.push(step.l);
-                y.rows_mut(0, nx).copy_from(&traj.states[t]);
-                y.rows_mut(nx, nu).copy_from(&traj.actions[t]);
-                grad.rows_mut(0, nx).copy_from(&step.lx);
-                grad.rows_mut(nx, nu).copy_from(&step.lu);
-                cm.view_mut((0, 0), (nx, nx)).copy_from(&step.lxx);
-                cm.view_mut((nx, nx), (nu, nu)).copy_from(&step.luu);
-                cm.view_mut((nx, 0), (nu, nx)).copy_from(&step.lux);
-                cm.view_mut((0, nx), (nx, nu))
-                    .copy_from(&step.lux.transpose());
-                cy.gemv(1.0, &cm, &y, 0.0);
-                let cc = step.l - grad.dot(&y) + 0.5 * y.dot(&cy);
-                model.cc[t] += inv_n * cc;
-                model.c[t].axpy(inv_n, &grad, 1.0);
-                model.c[t].axpy(-inv_n, &cy, 1.0);
-                add_scaled(&mut model.cm[t], inv_n, &cm);
-            }
-            raw.push(costs);
-        }
-        (model, raw)
     }
 }
 
@@ -602,45 +544,5 @@ mod tests {
             final_multiplier: 1.0,
         };
         assert_eq!(quad.at(1, h), 0.25);
-    }
-
-    #[test]
-    fn expansion_reproduces_a_quadratic_cost_exactly() {
-        // For a quadratic cost the model about the origin is exact at any point.
-        let (nx, nu, h) = (3, 2, 5);
-        let cost = CostSum::new(vec![
-            CostTerm::Action(ActionCost::uniform(nu, 0.4)),
-            CostTerm::StateTarget(StateTargetCost {
-                weights: DVector::from_element(nx, 1.3),
-                target: DVector::from_vec(vec![1.0, -2.0, 0.5]),
-                ramp: Ramp::default(),
-            }),
-        ]);
-        let traj = |s: f64| {
-            Trajectory::new(
-                (0..h)
-                    .map(|t| DVector::from_fn(nx, |i, _| s * (t + i) as f64))
-                    .collect(),
-                (0..h)
-                    .map(|t| DVector::from_fn(nu, |j, _| s - (t * j) as f64))
-                    .collect(),
-            )
-            .unwrap()
-        };
-        let set = SampleSet::new(vec![traj(0.1), traj(-0.3)]).unwrap();
-        let (model, _) = QuadraticCostModel::expand(&cost, &set);
-        let y = DVector::from_vec(vec![0.2, 0.9, -1.1, 0.4, 3.0]);
-        let x = y.rows(0, nx).into_owned();
-        let u = y.rows(nx, nu).into_owned();
-        for t in 0..h {
-            let mut s = StepCost::zeros(nx, nu);
-            cost.add_step(t, h, &x, &u, &mut s);
-            let q = model.cc[t] + model.c[t].dot(&y) + 0.5 * y.dot(&(&model.cm[t] * &y));
-            assert!(
-                (q - s.l).abs() < 1e-12 * (1.0 + s.l.abs()),
-                "{q} vs {}",
-                s.l
-            );
-        }
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Pure nalgebra, `f64`, synchronous. Owns the cost model, the time-varying
 //! linear-Gaussian dynamics fit with its GMM prior, the linear-Gaussian
-//! controller and the KL-constrained LQR update. It knows nothing of MuJoCo,
-//! LLMs, the runner or the UI: it takes a [`SampleSet`] and returns a
+//! controller, its initialisers (`init`) and the KL-constrained LQR update.
+//! It knows nothing of MuJoCo, LLMs, the runner or the UI (only the plain
+//! data of `crate::types`): it takes a [`SampleSet`] and returns a
 //! controller. The algorithm follows `shared/GPS-SPEC.md`; each quirk \[Q\] of
 //! GPS is either kept or fixed, and the doc comment at the point of use says
 //! which; the decisions are also listed here:
@@ -24,7 +25,7 @@
 //! Use, one iteration per call (the caller owns the loop, sampling and checkpoints):
 //!
 //! ```text
-//! let controller = LinearGaussianController::init_pd(horizon, &x0, nu, dq, &PdInitConfig::default())?;
+//! let controller = init::initial_controller(InitKind::Lqr, horizon, init_var, &x0, &guess)?;
 //! let mut lgc = Lgc::new(LgcConfig::default(), controller, cost_sum)?;
 //! lgc.add_prior_trajectories(&llm_phase_rollouts)?;          // optional extra prior data
 //! loop {
@@ -36,9 +37,11 @@
 
 pub mod controller;
 pub mod cost;
+mod cost_model;
 pub mod dynamics;
 pub mod error;
 pub mod gmm;
+pub mod init;
 pub mod lqr;
 pub mod optimizer;
 pub mod prior;
@@ -47,7 +50,7 @@ pub mod sample;
 #[cfg(test)]
 mod testing;
 
-pub use controller::{LinearGaussianController, LqrInitConfig, PdInitConfig};
+pub use controller::LinearGaussianController;
 pub use cost::{
     ActionCost, Cost, CostSum, CostTerm, Curvature, DistanceCost, QuadraticCostModel, Ramp,
     RampKind, StateTargetCost, StepCost,
@@ -55,6 +58,7 @@ pub use cost::{
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
 pub use gmm::Gmm;
+pub use init::{AfterReplay, HoldGuess, InitKind, initial_controller};
 pub use lqr::{EtaSearchConfig, EtaSearchOutcome, JointMoments};
 pub use optimizer::{FittedModel, IterationReport, IterationTimings, Lgc, LgcConfig, PriorKind};
 pub use prior::{GmmPrior, GmmPriorConfig, Transition};

@@ -18,16 +18,19 @@ use super::error::LgcError;
 use super::lqr::{self, EtaSearchConfig};
 use super::prior::{GmmPrior, GmmPriorConfig, Transition};
 use super::sample::{SampleSet, Trajectory};
+use crate::types::choice;
 
-/// Which dynamics prior the regression uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PriorKind {
-    /// plain regularised regression (GPS's `DynamicsLR`)
-    None,
-    /// NIW prior from a GMM over recent transitions (GPS's `DynamicsLRPrior` + `DynamicsPriorGMM`)
-    #[default]
-    Gmm,
+choice! {
+    /// Which dynamics prior the regression uses.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum PriorKind {
+        /// plain regularised regression (GPS's `DynamicsLR`)
+        None,
+        /// NIW prior from a GMM over recent transitions (GPS's `DynamicsLRPrior` + `DynamicsPriorGMM`)
+        #[default]
+        Gmm,
+    }
 }
 
 /// Settings of the LGC optimiser; defaults are GPS's (`algorithm/config.py`, mjc_example).

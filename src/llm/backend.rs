@@ -1,7 +1,7 @@
-//! Where replies come from: one trait, three providers. `openai` is the
-//! HTTP client ([`super::OpenAiClient`]); `scripted` answers with the task's
-//! expert through the same protocol (no network); `replay` answers from an
-//! earlier run's `llm.jsonl`.
+//! Where replies come from: one trait, messages in and a reply out. Two
+//! providers live here: `openai`, the HTTP client ([`super::OpenAiClient`]),
+//! and `replay`, which answers from an earlier run's `llm.jsonl`. Others
+//! (the runner's `scripted` expert) implement the same trait outside `llm`.
 
 use std::path::{Path, PathBuf};
 
@@ -9,8 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::LlmError;
 use super::exchange::ExchangeRecord;
-use super::prompt::{Message, action_message};
-use crate::sim::{Feedback, TaskKind, expert_action};
+use super::prompt::Message;
 
 /// What a backend knows about the call beyond the messages.
 #[derive(Debug, Clone, Copy)]
@@ -18,8 +17,6 @@ pub struct ChatContext<'a> {
     pub step: usize,
     /// 0 for the step's first request, then one per repair.
     pub attempt: u32,
-    /// The feedback the step's state message was made from.
-    pub feedback: &'a Feedback,
     /// sha256 (hex) of the request's messages as JSON.
     pub digest: &'a str,
 }
@@ -51,29 +48,6 @@ pub trait ChatBackend: Send {
         messages: &[Message],
         ctx: &ChatContext<'_>,
     ) -> Result<ChatReply, LlmError>;
-}
-
-/// The `scripted` provider: the expert's action for the step's feedback,
-/// formatted as `action = [..]`.
-#[derive(Debug, Clone)]
-pub struct ScriptedBackend {
-    pub task: TaskKind,
-}
-
-impl ChatBackend for ScriptedBackend {
-    fn name(&self) -> &'static str {
-        "scripted"
-    }
-    fn complete(
-        &mut self,
-        _messages: &[Message],
-        ctx: &ChatContext<'_>,
-    ) -> Result<ChatReply, LlmError> {
-        Ok(ChatReply {
-            text: action_message(&expert_action(self.task, ctx.feedback)),
-            usage: Usage::default(),
-        })
-    }
 }
 
 /// The `replay` provider: the replies of an earlier run's records, in

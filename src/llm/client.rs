@@ -11,8 +11,8 @@ use serde_json::{Value, json};
 
 use super::LlmError;
 use super::backend::{ChatBackend, ChatContext, ChatReply, Usage};
+use super::config::{Constrain, LlmConfig};
 use super::prompt::Message;
-use crate::workflow::{Constrain, LlmConfig};
 
 /// An API key. `Debug` and `Display` print `***`; only
 /// [`Secret::expose`] gives the key, for the `Authorization` header.

@@ -14,7 +14,7 @@ use super::LlmError;
 use super::backend::{ChatBackend, ChatContext};
 use super::parse::{ParseIssue, ParseOutcome, parse_reply};
 use super::prompt::{Conversation, Message, feedback_message};
-use crate::sim::{Action, Feedback};
+use crate::types::{Action, Feedback};
 
 /// The action applied when every attempt of a step was non-compliant.
 pub const FALLBACK_ACTION: Action = [0.0; 4];
@@ -125,7 +125,6 @@ impl LlmSession {
             let ctx = ChatContext {
                 step,
                 attempt,
-                feedback,
                 digest: &digest,
             };
             let started = Instant::now();
@@ -203,9 +202,8 @@ pub fn read_records(path: &Path) -> Result<Vec<ExchangeRecord>, LlmError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::llm::backend::{ChatReply, ReplayBackend, ScriptedBackend, Usage};
-    use crate::sim::{TaskKind, expert_action};
-    use crate::workflow::Memory;
+    use crate::llm::Memory;
+    use crate::llm::backend::{ChatReply, ReplayBackend, Usage};
     use std::sync::{Arc, Mutex};
 
     /// Answers from a list and keeps every request it was sent.
@@ -379,23 +377,6 @@ mod tests {
             }
         );
         assert_eq!(o.records.len(), 1);
-    }
-
-    #[test]
-    fn scripted_answers_with_the_expert() {
-        let mut s = session(
-            Box::new(ScriptedBackend {
-                task: TaskKind::ButtonPress,
-            }),
-            2,
-        );
-        let f = feedback(0);
-        let o = s.step(0, &f).unwrap();
-        let expert = expert_action(TaskKind::ButtonPress, &f);
-        assert_eq!(o.result, ParseResult::Ok);
-        for (a, e) in o.action.iter().zip(expert) {
-            assert!((a - e).abs() <= 5e-4, "{a} vs {e}");
-        }
     }
 
     #[test]

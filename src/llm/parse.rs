@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::Action;
+use crate::types::Action;
 
 /// What a reply yields.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

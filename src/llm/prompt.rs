@@ -15,9 +15,9 @@ use minijinja::{Environment, UndefinedBehavior};
 use serde::{Deserialize, Serialize};
 
 use super::LlmError;
+use super::config::{Memory, PromptsConfig};
 use super::demos::DemoStep;
-use crate::sim::{Action, Feedback, GoalAxis, TaskSpec};
-use crate::workflow::{Memory, PromptsConfig};
+use crate::types::{Action, Feedback, GoalAxis};
 
 /// Who speaks a message (OpenAI chat roles).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -80,22 +80,31 @@ pub struct TaskFacts {
 }
 
 impl TaskFacts {
-    pub fn from_spec(spec: &TaskSpec, steps: usize) -> TaskFacts {
+    /// The facts with the two dimensions and the action scale of crto's
+    /// arm, for a task with these properties.
+    pub fn new(
+        task: &str,
+        threshold: f64,
+        axis: GoalAxis,
+        horizon: usize,
+        steps: usize,
+        action_scale: f64,
+    ) -> TaskFacts {
         TaskFacts {
-            task: spec.name.clone(),
-            threshold: spec.success_threshold,
-            axis: match spec.goal_axis {
+            task: task.to_owned(),
+            threshold,
+            axis: match axis {
                 GoalAxis::X => "x",
                 GoalAxis::Y => "y",
                 GoalAxis::Z => "z",
                 GoalAxis::All => "xyz",
             }
             .into(),
-            horizon: spec.horizon,
+            horizon,
             steps,
             state_dim: 14,
             action_dim: 4,
-            action_scale: crate::sim::ACTION_SCALE,
+            action_scale,
         }
     }
 }
@@ -337,35 +346,36 @@ impl Conversation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::TaskKind;
     use std::num::NonZeroUsize;
 
-    fn facts(kind: TaskKind) -> TaskFacts {
-        TaskFacts::from_spec(&kind.spec(), 20)
+    /// The shipped tasks' names, thresholds and axes (the runner builds the
+    /// same facts from `sim`'s task specs; its tests compare them).
+    const TASKS: [(&str, f64, GoalAxis); 3] = [
+        ("button-press", 0.02, GoalAxis::Y),
+        ("drawer-close", 0.06, GoalAxis::Y),
+        ("window-close", 0.05, GoalAxis::X),
+    ];
+
+    fn facts(task: &str) -> TaskFacts {
+        let (name, threshold, axis) = TASKS.into_iter().find(|t| t.0 == task).unwrap();
+        TaskFacts::new(name, threshold, axis, 200, 20, 0.01)
     }
 
     #[test]
     fn shipped_prompts_render_for_every_task() {
-        for kind in TaskKind::ALL {
-            let sections = PromptSections::shipped(Path::new("prompts"), kind.name()).unwrap();
+        for (task, threshold, _) in TASKS {
+            let sections = PromptSections::shipped(Path::new("prompts"), task).unwrap();
             assert!(
                 sections.sections[4]
                     .name
-                    .ends_with(&format!("{}/task.md", kind.name()))
+                    .ends_with(&format!("{task}/task.md"))
             );
-            let system = render_system(&sections, &facts(kind)).unwrap();
-            let spec = kind.spec();
+            let system = render_system(&sections, &facts(task)).unwrap();
             assert!(system.starts_with(
                 "As an agent, you are currently controlling a 7-degree-of-freedom Sawyer robot"
             ));
-            assert!(
-                system.contains(&format!("{} task", kind.name())),
-                "{system}"
-            );
-            assert!(
-                system.contains(&format!("below {} m", spec.success_threshold)),
-                "{system}"
-            );
+            assert!(system.contains(&format!("{task} task")), "{system}");
+            assert!(system.contains(&format!("below {threshold} m")), "{system}");
             assert!(system.contains("20 steps of an episode of 200"), "{system}");
             assert!(system.contains("14-dimensional observation"));
             assert!(!system.contains("{{") && !system.contains("}}"));
@@ -377,7 +387,7 @@ mod tests {
         }
         let window = render_system(
             &PromptSections::shipped(Path::new("prompts"), "window-close").unwrap(),
-            &facts(TaskKind::WindowClose),
+            &facts("window-close"),
         )
         .unwrap();
         assert!(window.contains("along the x axis"));
@@ -390,7 +400,7 @@ mod tests {
             name: "prompts/x/feedback.md".into(),
             source: "line one\nthreshold {{ treshold }}\n".into(),
         };
-        let err = render_system(&sections, &facts(TaskKind::ButtonPress))
+        let err = render_system(&sections, &facts("button-press"))
             .unwrap_err()
             .to_string();
         assert!(
@@ -398,7 +408,7 @@ mod tests {
             "{err}"
         );
         sections.sections[3].source = "ok\n\n{% if %}".into();
-        let err = render_system(&sections, &facts(TaskKind::ButtonPress))
+        let err = render_system(&sections, &facts("button-press"))
             .unwrap_err()
             .to_string();
         assert!(

@@ -109,6 +109,7 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 run_dir,
                 resumed_after,
                 horizon,
+                ..
             } => {
                 self.planned_iterations = *iterations;
                 if let Some(bar) = &self.bar {

@@ -4,8 +4,10 @@
 //! directories.
 
 pub mod compare;
+mod compare_table;
 pub mod figure;
 pub mod headless;
+mod overlay;
 pub mod plot;
 pub mod runs;
 

@@ -1,10 +1,11 @@
 //! Reading run directories after the fact, for `crto plot` and `crto compare`.
 //!
-//! A run directory is read as it is, finished or not: `workflow.toml` names
-//! the run (name, method, task, seed and every other resolved key, for
-//! `compare --by`), `iterations.csv` gives the per-iteration metrics (through
-//! [`read_iterations`], which skips a row cut short by a kill), `events.jsonl`
-//! gives the per-step feedback and the final [`RunSummary`]. A line of
+//! A run directory is read through the runner's one reader, [`RunFiles`],
+//! as it is, finished or not: `workflow.toml` names the run (name, method,
+//! task, seed and every other resolved key, for `compare --by`),
+//! `iterations.csv` gives the per-iteration metrics (a row cut short by a
+//! kill is skipped), `events.jsonl` gives the per-step feedback and the
+//! final [`RunSummary`]. A line of
 //! `events.jsonl` that does not parse (the last one of a killed run) is
 //! skipped and counted, never an error: a partial run plots what it has.
 //!
@@ -13,13 +14,11 @@
 //! so a long run's events file is streamed, not loaded whole.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-use crate::runner::artifacts::{EVENTS_FILE, ITERATIONS_FILE, WORKFLOW_FILE};
-use crate::runner::run::read_iterations;
-use crate::runner::{IterationMetrics, Phase, RunEvent, RunEventKind, RunOutcome, RunSummary};
+use crate::runner::artifacts::{ArtifactError, WORKFLOW_FILE};
+use crate::runner::{IterationMetrics, Phase, RunEventKind, RunFiles, RunOutcome, RunSummary};
+use crate::workflow::Method;
 
 use super::ReportError;
 
@@ -83,8 +82,7 @@ pub struct RunData {
 /// Whether `dir` looks like a run directory: a `workflow.toml` next to an
 /// `events.jsonl` or an `iterations.csv`.
 pub fn is_run_dir(dir: &Path) -> bool {
-    dir.join(WORKFLOW_FILE).is_file()
-        && (dir.join(EVENTS_FILE).is_file() || dir.join(ITERATIONS_FILE).is_file())
+    RunFiles::new(dir).is_run_dir()
 }
 
 /// The run directories `path` names: itself when it is one, else every run
@@ -171,9 +169,9 @@ impl RunData {
     /// `workflow.toml`, or neither `events.jsonl` nor `iterations.csv`) or
     /// its `workflow.toml` does not parse.
     pub fn load(dir: &Path) -> Result<RunData, ReportError> {
-        let workflow_path = dir.join(WORKFLOW_FILE);
-        if !is_run_dir(dir) {
-            let missing = if workflow_path.is_file() {
+        let files = RunFiles::new(dir);
+        if !files.is_run_dir() {
+            let missing = if files.has_workflow() {
                 "events.jsonl or iterations.csv"
             } else {
                 "workflow.toml"
@@ -183,22 +181,22 @@ impl RunData {
                 missing,
             });
         }
-        let text = std::fs::read_to_string(&workflow_path).map_err(|source| ReportError::Io {
-            action: "read",
-            path: workflow_path.clone(),
-            source,
+        let workflow = files.workflow_table().map_err(|e| match e {
+            ArtifactError::Io { action, source, .. } => ReportError::Io {
+                action,
+                path: dir.join(WORKFLOW_FILE),
+                source,
+            },
+            other => ReportError::Corrupt {
+                path: dir.join(WORKFLOW_FILE),
+                message: match other {
+                    ArtifactError::Corrupt { message, .. } => message,
+                    e => e.to_string(),
+                },
+            },
         })?;
-        let workflow: toml::Table =
-            text.parse()
-                .map_err(|e: toml::de::Error| ReportError::Corrupt {
-                    path: workflow_path.clone(),
-                    message: e.message().to_owned(),
-                })?;
-        let iterations = read_iterations(dir);
-        let events = read_events(
-            &dir.join(EVENTS_FILE),
-            iterations.last().map(|m| m.iteration),
-        );
+        let iterations = files.iterations();
+        let events = read_events(&files, iterations.last().map(|m| m.iteration));
 
         let string = |key: &str| {
             workflow
@@ -215,10 +213,11 @@ impl RunData {
         let name = string("name")
             .or_else(|| started.map(|s| s.name.clone()))
             .unwrap_or_else(|| dir_label(dir));
-        // The built-in default method (DESIGN.md: base.toml) is lgc.
+        // A workflow.toml always names its method; else the events do, else
+        // it is the built-in default.
         let method = string("method")
-            .or_else(|| started.map(|s| s.method.clone()))
-            .unwrap_or_else(|| "lgc".to_owned());
+            .or_else(|| started.map(|s| s.method.as_str().to_owned()))
+            .unwrap_or_else(|| Method::default().as_str().to_owned());
         let task = task
             .or_else(|| started.map(|s| s.task.clone()))
             .unwrap_or_else(|| "unknown-task".to_owned());
@@ -234,7 +233,7 @@ impl RunData {
             .map(|s| s.iterations_planned)
             .or_else(|| started.map(|s| s.iterations))
             .or_else(|| {
-                (method == "lcct").then_some(0).or_else(|| {
+                (method == Method::Lcct.as_str()).then_some(0).or_else(|| {
                     lookup(&workflow, "lqr.iterations")
                         .and_then(|v| v.as_integer())
                         .map(|n| n as usize)
@@ -361,7 +360,7 @@ fn dir_label(dir: &Path) -> String {
 /// The `RunStarted` fields the reader needs.
 struct Started {
     name: String,
-    method: String,
+    method: Method,
     task: String,
     seed: u64,
     iterations: usize,
@@ -380,20 +379,10 @@ struct Events {
 /// Streams `events.jsonl`; a missing file reads as no events. Of the LQR
 /// steps only those of `last_completed` (the last row of `iterations.csv`)
 /// and of any iteration after it (one stopped while it ran) are kept.
-fn read_events(path: &Path, last_completed: Option<usize>) -> Events {
+fn read_events(files: &RunFiles, last_completed: Option<usize>) -> Events {
     let mut events = Events::default();
-    let Ok(file) = File::open(path) else {
-        return events;
-    };
-    for line in BufReader::new(file).split(b'\n') {
-        let Ok(line) = line else {
-            events.skipped += 1;
-            break;
-        };
-        if line.iter().all(u8::is_ascii_whitespace) {
-            continue;
-        }
-        let Ok(event) = serde_json::from_slice::<RunEvent>(&line) else {
+    for event in files.events() {
+        let Some(event) = event else {
             events.skipped += 1;
             continue;
         };
@@ -461,6 +450,7 @@ fn read_events(path: &Path, last_completed: Option<usize>) -> Events {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::runner::artifacts::EVENTS_FILE;
 
     fn step_line(phase: &str, iteration: Option<usize>, rollout: usize, step: usize) -> String {
         let iteration = iteration.map_or("null".to_owned(), |i| i.to_string());
@@ -488,7 +478,7 @@ mod tests {
         }
         text += &step_line("lqr", Some(4), 0, 1)[..40];
         std::fs::write(&path, text).unwrap();
-        let events = read_events(&path, Some(3));
+        let events = read_events(&RunFiles::new(dir.path()), Some(3));
         assert_eq!(events.skipped, 1);
         assert_eq!(events.lqr.keys().copied().collect::<Vec<_>>(), [3]);
         assert_eq!(events.lqr[&3].len(), 2);
@@ -510,7 +500,7 @@ mod tests {
             step_line("lqr", Some(2), 0, 2),
         ];
         std::fs::write(&path, lines.join("\n") + "\n").unwrap();
-        let events = read_events(&path, Some(2));
+        let events = read_events(&RunFiles::new(dir.path()), Some(2));
         assert_eq!(events.llm.len(), 1);
         let steps: Vec<usize> = events.lqr[&2].iter().map(|s| s.step).collect();
         assert_eq!(steps, [1, 2]);

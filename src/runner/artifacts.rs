@@ -16,14 +16,14 @@
 //!
 //! JSONL and CSV lines are built whole in memory, written with one call and
 //! flushed; JSON files are written to a temporary name and renamed, so a
-//! reader never sees half a file.
+//! reader never sees half a file. This module writes; [`super::run_files`]
+//! is the one reader.
 
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use serde::de::DeserializeOwned;
 
 use super::events::{IterationMetrics, RunEvent};
 
@@ -46,7 +46,10 @@ pub enum ArtifactError {
     Corrupt { path: PathBuf, message: String },
 }
 
-fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> ArtifactError {
+pub(super) fn io(
+    action: &'static str,
+    path: &Path,
+) -> impl FnOnce(std::io::Error) -> ArtifactError {
     let path = path.to_path_buf();
     move |source| ArtifactError::Io {
         action,
@@ -233,62 +236,8 @@ impl RunDir {
     }
 }
 
-fn checkpoint_name(iteration: usize) -> String {
+pub(super) fn checkpoint_name(iteration: usize) -> String {
     format!("iter-{iteration:04}.json")
-}
-
-/// The last checkpoint of a run directory: its iteration and contents.
-pub fn latest_checkpoint<T: DeserializeOwned>(root: &Path) -> Result<(usize, T), ArtifactError> {
-    let dir = root.join(CHECKPOINT_DIR);
-    let entries = fs::read_dir(&dir).map_err(|_| ArtifactError::NotARun {
-        path: root.to_path_buf(),
-        missing: "checkpoint/",
-    })?;
-    let mut best: Option<(usize, PathBuf)> = None;
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(n) = name
-            .strip_prefix("iter-")
-            .and_then(|s| s.strip_suffix(".json"))
-            .and_then(|s| s.parse::<usize>().ok())
-        else {
-            continue;
-        };
-        if best.as_ref().is_none_or(|(b, _)| n > *b) {
-            best = Some((n, entry.path()));
-        }
-    }
-    let (n, path) = best.ok_or_else(|| ArtifactError::NothingToResume {
-        path: root.to_path_buf(),
-    })?;
-    Ok((n, read_json(&path)?))
-}
-
-pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
-    let text = fs::read_to_string(path).map_err(io("read", path))?;
-    serde_json::from_str(&text).map_err(|e| ArtifactError::Corrupt {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })
-}
-
-/// Reads a JSONL file; a last line cut short by a kill is skipped.
-pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, ArtifactError> {
-    let file = File::open(path).map_err(io("read", path))?;
-    let mut out = Vec::new();
-    for (i, line) in BufReader::new(file).lines().enumerate() {
-        let line = line.map_err(io("read", path))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        out.push(
-            serde_json::from_str(&line).map_err(|e| ArtifactError::Corrupt {
-                path: path.to_path_buf(),
-                message: format!("line {}: {e}", i + 1),
-            })?,
-        );
-    }
-    Ok(out)
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ArtifactError> {

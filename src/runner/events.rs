@@ -6,6 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::llm::Provider;
+use crate::workflow::Method;
+
 /// One event: when it happened (seconds since the run started) and what.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunEvent {
@@ -180,7 +183,13 @@ pub struct RunSummary {
 pub enum RunEventKind {
     RunStarted {
         name: String,
-        method: String,
+        method: Method,
+        /// The LLM provider, when the method has an LLM phase.
+        #[serde(default)]
+        provider: Option<Provider>,
+        /// The LLM model, when the method has an LLM phase.
+        #[serde(default)]
+        model: Option<String>,
         task: String,
         seed: u64,
         horizon: usize,

@@ -1,153 +1,36 @@
 //! The LQR loop: sample N rollouts of the linear-Gaussian controller, record
-//! them, improve the controller by one LGC iteration, checkpoint, repeat.
+//! them, improve the controller by one optimiser update, checkpoint, repeat.
 //!
 //! One iteration `i` (1-based): the controller of iteration `i - 1` draws
 //! the N rollouts (their success rate and distances are iteration `i`'s
-//! metrics), then `Lgc::iterate` fits the dynamics to them and returns the
-//! next controller. After the last iteration the final controller is
-//! evaluated on N more rollouts.
+//! metrics), then the optimiser ([`TrajectoryOptimizer::update`], KL-LQR's
+//! `Lgc::iterate`) fits the dynamics to them and returns the next
+//! controller. After the last iteration the final controller is evaluated
+//! on N more rollouts.
 
-use super::control::Control;
 use std::time::Instant;
 
-use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 use super::RunError;
+use super::control::Control;
+use super::crto::{LlmPrefix, ReplayThen};
 use super::emitter::Emitter;
-use super::events::{IterationMetrics, Phase, RunEventKind};
-use super::llm_phase::{LlmPrefix, ReplayThen};
-use super::rollout::{ACTION_DIM, Policy, Rollout, Sampler, State, noise_seed, state_of};
-use crate::lgc::{Cost, CostSum, Lgc, LgcError, LinearGaussianController, SampleSet, Trajectory};
-use crate::sim::Action;
-
-/// A linear-Gaussian controller as a rollout policy.
-pub struct LgcPolicy<'a>(pub &'a LinearGaussianController);
-
-impl Policy for LgcPolicy<'_> {
-    fn act(&self, t: usize, x: &State, noise: &[f64; ACTION_DIM]) -> Action {
-        let u = self.0.act(
-            t,
-            &DVector::from_column_slice(x),
-            &DVector::from_column_slice(noise),
-        );
-        [u[0], u[1], u[2], u[3]]
-    }
-}
+use super::events::{IterationMetrics, Phase};
+use super::optimizer::{LgcPolicy, TrajectoryOptimizer};
+use super::record::{BatchStats, batch_stats, record_batch, sample_set, trajectory_costs};
+use super::rollout::{Policy, Sampler, noise_seed};
+use crate::lgc::{CostSum, Lgc, LgcError};
 
 /// What `--resume` restores: the optimiser after a completed iteration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Checkpoint {
+#[serde(bound = "O: TrajectoryOptimizer")]
+pub struct Checkpoint<O = Lgc> {
     /// Iterations completed (1-based number of the last one).
     pub iteration: usize,
-    pub lgc: Lgc,
-}
-
-/// One transition of `memory.jsonl`.
-#[derive(Debug, Serialize)]
-pub struct Transition<'a> {
-    pub phase: Phase,
-    pub iteration: Option<usize>,
-    pub rollout: usize,
-    pub t: usize,
-    pub x: &'a [f64],
-    pub u: &'a [f64],
-    pub x_next: &'a [f64],
-    pub reward: f64,
-    pub reach_dist: f64,
-    pub goal_dist: f64,
-    pub success: bool,
-}
-
-/// Aggregates of a batch of rollouts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BatchStats {
-    pub success_rate: f64,
-    pub mean_final_reach_dist: f64,
-    pub mean_final_goal_dist: f64,
-}
-
-pub fn batch_stats(rollouts: &[Rollout]) -> BatchStats {
-    let n = rollouts.len().max(1) as f64;
-    BatchStats {
-        success_rate: rollouts
-            .iter()
-            .filter(|r| r.first_success_step().is_some())
-            .count() as f64
-            / n,
-        mean_final_reach_dist: rollouts.iter().map(|r| r.last().reach_dist).sum::<f64>() / n,
-        mean_final_goal_dist: rollouts.iter().map(|r| r.last().goal_dist).sum::<f64>() / n,
-    }
-}
-
-/// The rollouts as the optimiser's samples.
-pub fn sample_set(rollouts: &[Rollout]) -> Result<SampleSet, RunError> {
-    let trajectories = rollouts
-        .iter()
-        .map(|r| {
-            Trajectory::new(
-                r.states().map(|x| DVector::from_column_slice(&x)).collect(),
-                r.actions
-                    .iter()
-                    .map(|u| DVector::from_column_slice(u))
-                    .collect(),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(SampleSet::new(trajectories)?)
-}
-
-/// Records a batch: every transition in memory, every step and rollout as
-/// events, in rollout order (so the files do not depend on scheduling).
-pub fn record_batch(
-    emitter: &mut Emitter,
-    phase: Phase,
-    iteration: Option<usize>,
-    rollouts: &[Rollout],
-    costs: &[f64],
-) -> Result<(), RunError> {
-    for (index, rollout) in rollouts.iter().enumerate() {
-        for (t, action) in rollout.actions.iter().enumerate() {
-            let (before, after) = (&rollout.feedback[t], &rollout.feedback[t + 1]);
-            let (x, x_next) = (state_of(before), state_of(after));
-            emitter.memory(&Transition {
-                phase,
-                iteration,
-                rollout: index,
-                t,
-                x: &x,
-                u: action,
-                x_next: &x_next,
-                reward: after.reward,
-                reach_dist: after.reach_dist,
-                goal_dist: after.goal_dist,
-                success: after.success,
-            })?;
-            emitter.emit(RunEventKind::StepTaken {
-                phase,
-                iteration,
-                rollout: index,
-                step: t + 1,
-                action: *action,
-                reward: after.reward,
-                reach_dist: after.reach_dist,
-                goal_dist: after.goal_dist,
-                success: after.success,
-            })?;
-        }
-        let last = rollout.last();
-        emitter.emit(RunEventKind::RolloutFinished {
-            phase,
-            iteration,
-            rollout: index,
-            success: rollout.first_success_step().is_some(),
-            first_success_step: rollout.first_success_step(),
-            final_reach_dist: last.reach_dist,
-            final_goal_dist: last.goal_dist,
-            cost: costs.get(index).copied().unwrap_or(f64::NAN),
-        })?;
-    }
-    Ok(())
+    /// The optimiser's whole state (the key is `lgc` in the files).
+    #[serde(rename = "lgc")]
+    pub optimizer: O,
 }
 
 /// Settings of the loop that are not the optimiser's.
@@ -163,15 +46,6 @@ pub struct LoopConfig {
     pub llm_prefix: Option<LlmPrefix>,
 }
 
-/// Each sample's cost summed over the horizon.
-pub fn trajectory_costs(cost: &CostSum, samples: &SampleSet) -> Vec<f64> {
-    samples
-        .trajectories()
-        .iter()
-        .map(|traj| cost.evaluate(traj).iter().map(|c| c.l).sum())
-        .collect()
-}
-
 /// How the loop ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LoopEnd {
@@ -181,11 +55,10 @@ pub enum LoopEnd {
 
 /// Runs iterations `first ..= iterations` (1-based; `first` is 1, or the
 /// iteration after a resumed run's checkpoint).
-#[allow(clippy::too_many_arguments)]
-pub fn run_loop(
+pub fn run_loop<O: TrajectoryOptimizer>(
     config: &LoopConfig,
     sampler: &Sampler,
-    lgc: &mut Lgc,
+    lgc: &mut O,
     first: usize,
     emitter: &mut Emitter,
     control: &Control,
@@ -225,26 +98,23 @@ pub fn run_loop(
         record_batch(emitter, Phase::Lqr, Some(iteration), &rollouts, &costs)?;
         let stats = batch_stats(&rollouts);
         let clock = Instant::now();
-        let metrics = match lgc.iterate(&samples) {
-            Ok(report) => {
-                let timings = report.timings;
-                IterationMetrics {
-                    iteration,
-                    mean_final_reach_dist: stats.mean_final_reach_dist,
-                    mean_final_goal_dist: stats.mean_final_goal_dist,
-                    success_rate: stats.success_rate,
-                    sample_cost: report.sample_cost,
-                    expected_cost: report.expected_cost,
-                    eta: report.eta,
-                    kl: report.kl,
-                    kl_target: report.kl_target,
-                    step_mult: report.step_mult,
-                    simulate_s,
-                    fit_s: (timings.gmm + timings.dynamics).as_secs_f64(),
-                    optimize_s: (timings.cost + timings.eta_search).as_secs_f64(),
-                    skipped: None,
-                }
-            }
+        let metrics = match lgc.update(&samples) {
+            Ok(update) => IterationMetrics {
+                iteration,
+                mean_final_reach_dist: stats.mean_final_reach_dist,
+                mean_final_goal_dist: stats.mean_final_goal_dist,
+                success_rate: stats.success_rate,
+                sample_cost: update.sample_cost,
+                expected_cost: update.expected_cost,
+                eta: update.eta,
+                kl: update.kl,
+                kl_target: update.kl_target,
+                step_mult: update.step_mult,
+                simulate_s,
+                fit_s: update.fit_s,
+                optimize_s: update.optimize_s,
+                skipped: None,
+            },
             // Numerical trouble in the update is expected with poor data
             // (e.g. identical replayed LLM steps): `iterate` leaves the
             // optimiser as it was, so keep the controller and sample again.
@@ -276,7 +146,7 @@ pub fn run_loop(
             iteration,
             &Checkpoint {
                 iteration,
-                lgc: lgc.clone(),
+                optimizer: lgc.clone(),
             },
             lgc.controller(),
         )?;

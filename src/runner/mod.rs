@@ -1,37 +1,39 @@
 //! Runs a workflow: the phases of a method, the event stream, the run
 //! directory. The runner alone writes artifacts; reporters only consume
-//! events.
+//! events and read finished files through [`artifacts`].
+//!
+//! Inside, dependencies point one way: `run` plans the method and calls the
+//! phases (`llm_phase`, then `lgc_phase`); CRTO's glue between them is in
+//! `crto`; what both record is in `record`; the optimiser is behind the
+//! `optimizer` seam.
 
+pub mod agent;
 pub mod artifacts;
 pub mod control;
+pub mod crto;
+pub mod demos;
 pub mod emitter;
+mod error;
 pub mod events;
 pub mod lgc_phase;
 pub mod llm_phase;
+pub mod optimizer;
 pub mod plan;
+pub mod record;
 pub mod rollout;
 pub mod run;
+pub mod run_files;
 pub mod task_cost;
 
 pub use artifacts::{ArtifactError, RunDir};
 pub use control::Control;
 pub use emitter::Emitter;
+pub use error::{RunError, RunFailure};
 pub use events::{
     CollectSink, EventSink, IterationMetrics, NoSink, ParseResult, Phase, RunEvent, RunEventKind,
     RunOutcome, RunSummary,
 };
+pub use optimizer::{TrajectoryOptimizer, Update};
 pub use rollout::{Policy, Rollout, Sampler, State, noise_seed, state_of};
-pub use run::{RunFailure, RunOptions, run_workflow};
-
-/// What stops a run.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    #[error(transparent)]
-    Sim(#[from] crate::sim::SimError),
-    #[error("the optimiser failed: {0}")]
-    Lgc(#[from] crate::lgc::LgcError),
-    #[error(transparent)]
-    Artifact(#[from] ArtifactError),
-    #[error("the LLM phase failed: {0}")]
-    Llm(#[from] crate::llm::LlmError),
-}
+pub use run::{RunOptions, run_workflow};
+pub use run_files::RunFiles;

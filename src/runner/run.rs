@@ -1,23 +1,30 @@
-//! One run of a workflow, start to finish: open the run directory, build the
-//! task, the cost and the optimiser, run the method's phases, write the
-//! summary. Methods: `lgc` (the LQR loop from the initial controller).
+//! One run of a workflow, start to finish: plan the method, open the run
+//! directory, build the task, the cost and the optimiser, run the plan's
+//! phases, write the summary. Methods (see [`MethodPlan`]): `lgc` (the LQR
+//! loop from the initial controller), `crto` (the LLM phase, then the loop
+//! seeded with it) and `lcct` (the LLM phase over the whole horizon).
 
-use super::control::Control;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::RunError;
-use super::artifacts::{self, RunDir, SUMMARY_FILE};
+use super::agent::{LlmAgent, llm_agent};
+use super::artifacts::{RunDir, SUMMARY_FILE};
+use super::control::Control;
+use super::crto::{LlmPrefix, transitions};
 use super::emitter::Emitter;
+use super::error::{RunError, RunFailure};
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
-use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, batch_stats, run_loop};
-use super::llm_phase::{LlmAgent, LlmPrefix, StepAgent, run_llm_phase, transitions};
-use super::plan::{cost_weights, initial_controller, lgc_config, task_spec};
+use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, run_loop};
+use super::llm_phase::run_llm_phase;
+use super::optimizer::TrajectoryOptimizer;
+use super::plan::{MethodPlan, initial_controller, task_spec};
+use super::record::batch_stats;
 use super::rollout::{Sampler, state_of};
+use super::run_files::RunFiles;
 use super::task_cost::task_cost;
-use crate::lgc::Lgc;
-use crate::sim::{Model, TaskSpec};
-use crate::workflow::{Method, Workflow};
+use crate::lgc::{CostSum, Lgc};
+use crate::sim::Model;
+use crate::workflow::Workflow;
 
 /// How to run, beside the workflow itself.
 #[derive(Debug, Clone, Default)]
@@ -30,12 +37,9 @@ pub struct RunOptions {
     pub target_success: f64,
 }
 
-/// A part of the workflow this build cannot run yet.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct UnsupportedMethod(pub &'static str);
-
-/// Runs a validated workflow. Errors before the run directory exists are
+/// Runs a validated workflow: plans the method once ([`MethodPlan`]), opens
+/// (or reopens, for `--resume`) the run directory, runs the plan's phases
+/// and writes the summary. Errors before the run directory exists are
 /// returned; errors after it are written into the summary and returned too.
 pub fn run_workflow(
     wf: &Workflow,
@@ -43,15 +47,11 @@ pub fn run_workflow(
     sink: &mut dyn EventSink,
     control: &Control,
 ) -> Result<RunSummary, RunFailure> {
-    let method = wf.method.as_str();
     let spec = task_spec(wf);
-    let mut agent = match wf.method {
-        Method::Lgc => None,
-        Method::Crto | Method::Lcct => Some(agent_for(wf, &spec)?),
-    };
-    let iterations = match wf.method {
-        Method::Lcct => 0,
-        Method::Lgc | Method::Crto => wf.lqr.iterations,
+    let plan = MethodPlan::of(wf, &spec);
+    let agent = match plan.llm_steps {
+        Some(_) => Some(llm_agent(&wf.llm, &wf.prompts, &spec).map_err(RunError::from)?),
+        None => None,
     };
     let model = Arc::new(Model::from_xml(&wf.task.scene).map_err(RunError::from)?);
     let sampler =
@@ -59,17 +59,18 @@ pub fn run_workflow(
 
     // The start and the goal are fixed for the run (one object position).
     let start = sampler.env().reset(wf.seed);
-    let cost = task_cost(&cost_weights(wf), start.goal, spec.goal_axis);
+    let cost = task_cost(&wf.cost, start.goal, spec.goal_axis);
 
     let (dir, lgc, resumed_after, offset_s) = match &options.resume {
         Some(root) => {
+            let files = RunFiles::new(root);
             let (k, checkpoint): (usize, Checkpoint) =
-                artifacts::latest_checkpoint(root).map_err(RunError::from)?;
-            let previous: Option<RunSummary> = artifacts::read_json(&root.join(SUMMARY_FILE)).ok();
+                files.latest_checkpoint().map_err(RunError::from)?;
+            let previous = files.summary().ok();
             let dir = RunDir::reopen(root, k).map_err(RunError::from)?;
             (
                 dir,
-                checkpoint.lgc,
+                checkpoint.optimizer,
                 Some(k),
                 previous.map_or(0.0, |s| s.wall_s),
             )
@@ -84,9 +85,10 @@ pub fn run_workflow(
                 wf.lqr.init_var,
                 &state_of(&start),
             )?;
+            let config = wf.lqr.lgc_config(wf.seed);
             (
                 dir,
-                Lgc::new(lgc_config(wf), controller, cost.clone()).map_err(RunError::from)?,
+                Lgc::new(config, controller, cost.clone()).map_err(RunError::from)?,
                 None,
                 0.0,
             )
@@ -95,12 +97,12 @@ pub fn run_workflow(
     let run_dir = dir.root().display().to_string();
     let mut summary = RunSummary {
         name: wf.name.clone(),
-        method: method.to_owned(),
+        method: wf.method.as_str().to_owned(),
         task: spec.name.clone(),
         seed: wf.seed,
         outcome: RunOutcome::Running,
         iterations_completed: resumed_after.unwrap_or(0),
-        iterations_planned: iterations,
+        iterations_planned: plan.iterations,
         final_success_rate: None,
         best_success_rate: None,
         final_goal_dist: None,
@@ -116,64 +118,29 @@ pub fn run_workflow(
         .write_json(SUMMARY_FILE, &summary)
         .map_err(RunError::from)?;
 
-    let result = (|| -> Result<LoopEnd, RunError> {
-        emitter.emit(RunEventKind::RunStarted {
-            name: wf.name.clone(),
-            method: method.to_owned(),
-            task: spec.name.clone(),
-            seed: wf.seed,
-            horizon: spec.horizon,
-            iterations,
-            samples: wf.lqr.samples,
-            run_dir: run_dir.clone(),
-            resumed_after,
-        })?;
-        let mut lgc = lgc;
-        let mut config = LoopConfig {
-            iterations,
-            samples: wf.lqr.samples,
-            seed: wf.seed,
-            cost,
-            llm_prefix: None,
-        };
-        // The LLM phase runs once, before the first iteration (a resumed
-        // run has its transitions in the optimiser's prior already).
-        if let (Some(agent), None) = (agent.as_mut(), resumed_after) {
-            let steps = match wf.method {
-                Method::Lcct => spec.horizon,
-                _ => wf.llm.steps,
-            };
-            let mut env = sampler.env();
-            let Some(rollout) = run_llm_phase(
-                &mut env,
-                wf.seed,
-                steps,
-                agent.as_mut(),
-                &mut emitter,
-                control,
-            )?
-            else {
-                return Ok(LoopEnd::Interrupted);
-            };
-            if wf.method == Method::Lcct {
-                return Ok(LoopEnd::Completed {
-                    evaluation: batch_stats(std::slice::from_ref(&rollout)),
-                });
-            }
-            lgc.add_prior_transitions(&transitions(&rollout))?;
-            let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
-            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays, wf.lqr.after_replay));
-        }
-        run_loop(
-            &config,
-            &sampler,
-            &mut lgc,
-            resumed_after.unwrap_or(0) + 1,
-            &mut emitter,
-            control,
-            &mut |m| tracker.see(m),
-        )
-    })();
+    let started = RunEventKind::RunStarted {
+        name: wf.name.clone(),
+        method: wf.method,
+        provider: plan.llm_steps.map(|_| wf.llm.provider),
+        model: plan.llm_steps.map(|_| wf.llm.model.clone()),
+        task: spec.name.clone(),
+        seed: wf.seed,
+        horizon: spec.horizon,
+        iterations: plan.iterations,
+        samples: wf.lqr.samples,
+        run_dir: run_dir.clone(),
+        resumed_after,
+    };
+    let phases = Phases {
+        wf,
+        plan,
+        sampler: &sampler,
+        control,
+        resumed_after,
+    };
+    let result = emitter
+        .emit(started)
+        .and_then(|()| phases.run(agent, lgc, cost, &mut emitter, &mut |m| tracker.see(m)));
 
     summary.outcome = match &result {
         Ok(LoopEnd::Completed { .. }) => RunOutcome::Completed,
@@ -203,27 +170,61 @@ pub fn run_workflow(
     }
 }
 
-/// The agent of the LLM phase: the workflow's provider behind the text
-/// protocol (prompts, demos, memory, repairs).
-fn agent_for(wf: &Workflow, spec: &TaskSpec) -> Result<Box<dyn StepAgent>, RunFailure> {
-    let session = crate::llm::session(&wf.llm, &wf.prompts, spec).map_err(RunError::from)?;
-    Ok(Box::new(LlmAgent(session)))
+/// The phases of one run, as its [`MethodPlan`] says.
+struct Phases<'a> {
+    wf: &'a Workflow,
+    plan: MethodPlan,
+    sampler: &'a Sampler,
+    control: &'a Control,
+    /// The iteration a resumed run continues after.
+    resumed_after: Option<usize>,
 }
 
-/// Why a run did not produce a summary of a finished run.
-#[derive(Debug, thiserror::Error)]
-pub enum RunFailure {
-    #[error(transparent)]
-    Unsupported(#[from] UnsupportedMethod),
-    /// Before the run directory existed.
-    #[error(transparent)]
-    Setup(#[from] RunError),
-    /// During the run; the summary on disk says `failed`.
-    #[error("{error}")]
-    Failed {
-        error: RunError,
-        summary: Box<RunSummary>,
-    },
+impl Phases<'_> {
+    /// The LLM phase (once, before the first iteration: a resumed run has
+    /// its transitions in the optimiser's prior already), then the loop.
+    fn run<O: TrajectoryOptimizer>(
+        &self,
+        agent: Option<LlmAgent>,
+        mut optimizer: O,
+        cost: CostSum,
+        emitter: &mut Emitter,
+        on_iteration: &mut dyn FnMut(&IterationMetrics),
+    ) -> Result<LoopEnd, RunError> {
+        let (wf, plan) = (self.wf, self.plan);
+        let mut config = LoopConfig {
+            iterations: plan.iterations,
+            samples: wf.lqr.samples,
+            seed: wf.seed,
+            cost,
+            llm_prefix: None,
+        };
+        if let (Some(steps), Some(mut agent), None) = (plan.llm_steps, agent, self.resumed_after) {
+            let mut env = self.sampler.env();
+            let phase = run_llm_phase(&mut env, wf.seed, steps, &mut agent, emitter, self.control)?;
+            let Some(rollout) = phase else {
+                return Ok(LoopEnd::Interrupted);
+            };
+            if !plan.lqr {
+                return Ok(LoopEnd::Completed {
+                    evaluation: batch_stats(std::slice::from_ref(&rollout)),
+                });
+            }
+            optimizer.add_prior_transitions(&transitions(&rollout))?;
+            let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
+            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays, wf.lqr.after_replay));
+        }
+        let first = self.resumed_after.unwrap_or(0) + 1;
+        run_loop(
+            &config,
+            self.sampler,
+            &mut optimizer,
+            first,
+            emitter,
+            self.control,
+            on_iteration,
+        )
+    }
 }
 
 /// Follows the iterations for the summary (also across a resume).
@@ -246,7 +247,7 @@ impl Tracker {
         };
         // A resumed run counts the iterations already in iterations.csv.
         if let Some(root) = resumed {
-            for m in read_iterations(root) {
+            for m in RunFiles::new(root).iterations() {
                 tracker.see(&m);
             }
         }
@@ -275,31 +276,4 @@ impl Tracker {
             summary.final_reach_dist = Some(m.mean_final_reach_dist);
         }
     }
-}
-
-/// The rows of a run's `iterations.csv` with their `timings.csv` times (a
-/// missing or partial file reads as what it holds).
-pub fn read_iterations(root: &Path) -> Vec<IterationMetrics> {
-    let rows = |file: &str| -> Vec<Vec<f64>> {
-        let Ok(mut reader) = csv::Reader::from_path(root.join(file)) else {
-            return Vec::new();
-        };
-        reader
-            .records()
-            .filter_map(|r| r.ok())
-            .filter_map(|r| {
-                r.iter()
-                    .map(|f| f.parse().ok())
-                    .collect::<Option<Vec<f64>>>()
-            })
-            .collect()
-    };
-    let timings = rows(artifacts::TIMINGS_FILE);
-    rows(artifacts::ITERATIONS_FILE)
-        .iter()
-        .filter_map(|row| {
-            let t = timings.iter().find(|t| t.first() == row.first());
-            IterationMetrics::from_rows(row, t.map(Vec::as_slice))
-        })
-        .collect()
 }

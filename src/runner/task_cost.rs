@@ -7,25 +7,16 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::rollout::{ACTION_DIM, OBJECT, STATE_DIM, TCP};
-use crate::lgc::{ActionCost, CostSum, CostTerm, Curvature, DistanceCost, Ramp};
-use crate::sim::GoalAxis;
+use crate::lgc::{ActionCost, CostSum, CostTerm, DistanceCost, Ramp};
+use crate::types::GoalAxis;
+use crate::workflow::CostConfig;
 
-/// The weights of eq. (11).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CostWeights {
-    pub w_u: f64,
-    pub w_reach: f64,
-    pub w_goal: f64,
-    pub l1: f64,
-    pub l2: f64,
-    pub alpha: f64,
-    pub ramp: Ramp,
-    /// How the log term's negative radial curvature enters the Hessian.
-    pub curvature: Curvature,
-}
-
-/// Builds eq. (11) for a goal fixed for the run.
-pub fn task_cost(weights: &CostWeights, goal: [f64; 3], axis: GoalAxis) -> CostSum {
+/// Builds eq. (11) with the weights of `[cost]` for a goal fixed for the run.
+pub fn task_cost(weights: &CostConfig, goal: [f64; 3], axis: GoalAxis) -> CostSum {
+    let ramp = Ramp {
+        kind: weights.ramp,
+        final_multiplier: weights.final_weight,
+    };
     let mut reach = DMatrix::zeros(3, STATE_DIM);
     for i in 0..3 {
         reach[(i, TCP + i)] = 1.0;
@@ -53,7 +44,7 @@ pub fn task_cost(weights: &CostWeights, goal: [f64; 3], axis: GoalAxis) -> CostS
             l1: weights.l1,
             l2: weights.l2,
             alpha: weights.alpha,
-            ramp: weights.ramp,
+            ramp,
             curvature: weights.curvature,
         })
     };
@@ -67,21 +58,19 @@ pub fn task_cost(weights: &CostWeights, goal: [f64; 3], axis: GoalAxis) -> CostS
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lgc::{Cost, RampKind, StepCost};
+    use crate::lgc::{Cost, Curvature, RampKind, StepCost};
 
     #[test]
     fn the_cost_is_eq_11_on_the_state() {
-        let weights = CostWeights {
+        let weights = CostConfig {
             w_u: 0.5,
             w_reach: 2.0,
             w_goal: 3.0,
             l1: 1.5,
             l2: 0.25,
             alpha: 1e-4,
-            ramp: Ramp {
-                kind: RampKind::Constant,
-                final_multiplier: 1.0,
-            },
+            ramp: RampKind::Constant,
+            final_weight: 1.0,
             curvature: Curvature::Exact,
         };
         let goal = [0.1, 0.7, 0.05];

@@ -15,11 +15,11 @@ use std::sync::Arc;
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
-use serde::{Deserialize, Serialize};
 
 use super::SimError;
 use super::model::{Data, Model, ObjKind, Warning};
 use super::task::TaskSpec;
+pub use crate::types::{Action, Feedback};
 
 /// MuJoCo steps per control step (Meta-World's frame_skip).
 pub const FRAME_SKIP: usize = 5;
@@ -38,48 +38,6 @@ const HAND_QUAT: [f64; 4] = [
 pub const ARM_JOINTS: [&str; 7] = [
     "right_j0", "right_j1", "right_j2", "right_j3", "right_j4", "right_j5", "right_j6",
 ];
-
-/// A control: `[dx, dy, dz, grip]`, each in [-1, 1] (clipped if outside).
-pub type Action = [f64; 4];
-
-/// What one step reports: the paper's feedback message (eq. 6) plus the
-/// positions the optimiser's state and cost need.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Feedback {
-    /// Control steps taken since reset (0 for the reset feedback).
-    pub step: usize,
-    /// Arm joint angles right_j0..right_j6 (rad).
-    pub qpos: [f64; 7],
-    /// Arm joint velocities (rad/s).
-    pub qvel: [f64; 7],
-    /// Meta-World v1 reward.
-    pub reward: f64,
-    /// TCP to object distance (m).
-    pub reach_dist: f64,
-    /// Object to goal distance along the task axis (m).
-    pub goal_dist: f64,
-    /// goalDist <= the task's threshold.
-    pub success: bool,
-    /// TCP position (mean of the task's TCP sites).
-    pub tcp: [f64; 3],
-    /// Object position.
-    pub object: [f64; 3],
-    /// Goal position.
-    pub goal: [f64; 3],
-    /// The hand's mocap target after the step. It integrates the actions and
-    /// can run ahead of a blocked hand, so it is part of the system's state.
-    pub hand_target: [f64; 3],
-}
-
-impl Feedback {
-    /// The 14-D joint state the LLM sees: 7 angles then 7 velocities.
-    pub fn joint_state(&self) -> [f64; 14] {
-        let mut x = [0.0; 14];
-        x[..7].copy_from_slice(&self.qpos);
-        x[7..].copy_from_slice(&self.qvel);
-        x
-    }
-}
 
 /// Indices resolved once from the names in the task spec.
 #[derive(Debug, Clone)]

@@ -6,9 +6,12 @@
 
 mod env;
 mod expert;
+#[allow(unsafe_code)]
 mod ffi;
+#[allow(unsafe_code)]
 mod model;
 mod task;
+mod tasks;
 
 use std::path::PathBuf;
 

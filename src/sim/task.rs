@@ -3,111 +3,72 @@
 //!
 //! The three shipped tasks follow Meta-World v1 (`METAWORLD.md`); a custom
 //! task names its own sites for any scene whose hand is welded to a mocap
-//! body. Adding a task is one constructor here and one registry line in
-//! [`TaskKind`].
+//! body. A shipped task is one module in `sim/tasks/` (its name, scene,
+//! spec and expert route) and one line in the `shipped_tasks!` registry
+//! below; CONTRIBUTING.md lists the other files (scene, prompts, workflows).
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-/// The shipped tasks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TaskKind {
-    ButtonPress,
-    DrawerClose,
-    WindowClose,
+use crate::types::Feedback;
+pub use crate::types::GoalAxis;
+
+/// Declares the shipped tasks from one list of `Variant => module` lines:
+/// the [`TaskKind`] enum and its dispatch to each task module's `NAME`,
+/// `SCENE`, `spec` and `waypoint` (the expert's route).
+macro_rules! shipped_tasks {
+    ($($variant:ident => $module:ident),+ $(,)?) => {
+        /// The shipped tasks.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum TaskKind {
+            $($variant),+
+        }
+
+        impl TaskKind {
+            pub const ALL: [TaskKind; [$(stringify!($variant)),+].len()] =
+                [$(TaskKind::$variant),+];
+
+            /// The task's name as the CLI and workflow files spell it.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(TaskKind::$variant => super::tasks::$module::NAME),+
+                }
+            }
+
+            /// The shipped scene's file name inside `scenes/`.
+            pub fn scene_file(self) -> &'static str {
+                match self {
+                    $(TaskKind::$variant => super::tasks::$module::SCENE),+
+                }
+            }
+
+            /// The Meta-World v1 specification of this task.
+            pub fn spec(self) -> TaskSpec {
+                let base = TaskSpec::meta_world(self);
+                match self {
+                    $(TaskKind::$variant => super::tasks::$module::spec(base)),+
+                }
+            }
+
+            /// Where the task's scripted expert steers the TCP next.
+            pub(super) fn waypoint(self, feedback: &Feedback) -> [f64; 3] {
+                match self {
+                    $(TaskKind::$variant => super::tasks::$module::waypoint(feedback)),+
+                }
+            }
+        }
+    };
+}
+
+// The registry: one line per shipped task, its module in `sim/tasks/`.
+shipped_tasks! {
+    ButtonPress => button_press,
+    DrawerClose => drawer_close,
+    WindowClose => window_close,
 }
 
 impl TaskKind {
-    pub const ALL: [TaskKind; 3] = [
-        TaskKind::ButtonPress,
-        TaskKind::DrawerClose,
-        TaskKind::WindowClose,
-    ];
-
-    /// The task's name as the CLI and workflow files spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            TaskKind::ButtonPress => "button-press",
-            TaskKind::DrawerClose => "drawer-close",
-            TaskKind::WindowClose => "window-close",
-        }
-    }
-
-    /// The shipped scene's file name inside `scenes/`.
-    pub fn scene_file(self) -> &'static str {
-        match self {
-            TaskKind::ButtonPress => "button_press.xml",
-            TaskKind::DrawerClose => "drawer_close.xml",
-            TaskKind::WindowClose => "window_close.xml",
-        }
-    }
-
     pub fn from_name(name: &str) -> Option<TaskKind> {
         TaskKind::ALL.into_iter().find(|k| k.name() == name)
-    }
-
-    /// The Meta-World v1 specification of this task.
-    pub fn spec(self) -> TaskSpec {
-        let base = TaskSpec {
-            name: self.name().to_owned(),
-            kind: Some(self),
-            tcp_sites: vec!["rightEndEffector".into(), "leftEndEffector".into()],
-            object_site: String::new(),
-            goal_site: "goal".into(),
-            goal_axis: GoalAxis::Y,
-            success_threshold: 0.0,
-            hand_init: [0.0, 0.6, 0.2],
-            hand_low: HAND_LOW,
-            hand_high: HAND_HIGH,
-            fixture_body: None,
-            object_low: [0.0; 3],
-            object_high: [0.0; 3],
-            object_joint: None,
-            object_joint_init: 0.0,
-            reward_clip: true,
-            horizon: 200,
-        };
-        match self {
-            // v1: reachDist uses the left fingertip only; pressDist is along y.
-            TaskKind::ButtonPress => TaskSpec {
-                tcp_sites: vec!["leftEndEffector".into()],
-                object_site: "buttonStart".into(),
-                goal_site: "hole".into(),
-                success_threshold: 0.02,
-                fixture_body: Some("box".into()),
-                object_low: [-0.1, 0.8, 0.05],
-                object_high: [0.1, 0.9, 0.05],
-                object_joint: Some("goal_slidey".into()),
-                object_joint_init: 0.0,
-                ..base
-            },
-            // v1: the drawer starts fully open (q = -0.2); closing is +y.
-            TaskKind::DrawerClose => TaskSpec {
-                object_site: "handle".into(),
-                success_threshold: 0.06,
-                fixture_body: Some("drawer".into()),
-                object_low: [-0.1, 0.9, 0.04],
-                object_high: [0.1, 0.9, 0.04],
-                object_joint: Some("goal_slidey".into()),
-                object_joint_init: -0.2,
-                ..base
-            },
-            // v1 threshold and target on a window that slides freely (the v1
-            // geometry clamps it, see METAWORLD.md); closing is -x; v1's
-            // reward is not clipped at zero for this task.
-            TaskKind::WindowClose => TaskSpec {
-                object_site: "handleCloseStart".into(),
-                goal_axis: GoalAxis::X,
-                success_threshold: 0.05,
-                fixture_body: Some("window_frame".into()),
-                object_low: [0.0, 0.75, 0.15],
-                object_high: [0.0, 0.9, 0.15],
-                object_joint: Some("window_slidex".into()),
-                object_joint_init: 0.0,
-                reward_clip: false,
-                ..base
-            },
-        }
     }
 }
 
@@ -117,31 +78,28 @@ impl std::fmt::Display for TaskKind {
     }
 }
 
+impl Serialize for TaskKind {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for TaskKind {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        TaskKind::from_name(&name).ok_or_else(|| {
+            let names: Vec<&str> = TaskKind::ALL.iter().map(|k| k.name()).collect();
+            serde::de::Error::custom(format!(
+                "unknown task `{name}`, expected one of: {}",
+                names.join(", ")
+            ))
+        })
+    }
+}
+
 /// Meta-World's hand (mocap) bounds for all three tasks.
 pub const HAND_LOW: [f64; 3] = [-0.5, 0.40, 0.05];
 pub const HAND_HIGH: [f64; 3] = [0.5, 1.0, 0.5];
-
-/// Along which axis goalDist is measured, or the full 3-D distance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GoalAxis {
-    X,
-    Y,
-    Z,
-    All,
-}
-
-impl GoalAxis {
-    /// The coordinate index, or `None` for the full distance.
-    pub fn index(self) -> Option<usize> {
-        match self {
-            GoalAxis::X => Some(0),
-            GoalAxis::Y => Some(1),
-            GoalAxis::Z => Some(2),
-            GoalAxis::All => None,
-        }
-    }
-}
 
 /// Everything the env needs to run one task on one scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -178,6 +136,31 @@ pub struct TaskSpec {
 }
 
 impl TaskSpec {
+    /// What the three Meta-World tasks share: the finger-mean TCP, the
+    /// `goal` site, the y axis, the hand's start and bounds, a clipped
+    /// reward and 200 steps. Each task module overrides its own parts.
+    fn meta_world(kind: TaskKind) -> TaskSpec {
+        TaskSpec {
+            name: kind.name().to_owned(),
+            kind: Some(kind),
+            tcp_sites: vec!["rightEndEffector".into(), "leftEndEffector".into()],
+            object_site: String::new(),
+            goal_site: "goal".into(),
+            goal_axis: GoalAxis::Y,
+            success_threshold: 0.0,
+            hand_init: [0.0, 0.6, 0.2],
+            hand_low: HAND_LOW,
+            hand_high: HAND_HIGH,
+            fixture_body: None,
+            object_low: [0.0; 3],
+            object_high: [0.0; 3],
+            object_joint: None,
+            object_joint_init: 0.0,
+            reward_clip: true,
+            horizon: 200,
+        }
+    }
+
     /// Every site this task reads.
     pub fn required_sites(&self) -> Vec<&str> {
         let mut sites: Vec<&str> = self.tcp_sites.iter().map(String::as_str).collect();

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{RUN_FILE, SweepRun};
 use crate::error::Error;
-use crate::runner::artifacts::{CHECKPOINT_DIR, SUMMARY_FILE, WORKFLOW_FILE};
+use crate::runner::RunFiles;
 
 /// What a run folder holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,25 +36,15 @@ pub fn run_state(dir: &Path) -> RunState {
         .filter(|e| e.path().is_dir())
         .flat_map(|e| fs::read_dir(e.path()).into_iter().flatten().flatten())
         .map(|e| e.path())
-        .filter(|p| p.join(WORKFLOW_FILE).is_file())
+        .filter(|p| RunFiles::new(p).has_workflow())
         .collect();
     // Names start with the start time: sorted oldest first.
     run_dirs.sort();
     let outcome = |d: &Path| -> Option<String> {
-        let text = fs::read_to_string(d.join(SUMMARY_FILE)).ok()?;
-        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-        v.get("outcome")?.as_str().map(str::to_string)
+        let summary = RunFiles::new(d).summary().ok()?;
+        Some(summary.outcome.label().to_owned())
     };
-    let has_checkpoint = |d: &Path| {
-        fs::read_dir(d.join(CHECKPOINT_DIR))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .any(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                name.starts_with("iter-") && name.ends_with(".json")
-            })
-    };
+    let has_checkpoint = |d: &Path| !RunFiles::new(d).checkpoints().is_empty();
     if let Some(d) = run_dirs
         .iter()
         .find(|d| outcome(d).as_deref() == Some("completed"))

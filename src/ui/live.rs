@@ -8,12 +8,11 @@ use std::sync::Arc;
 use std::sync::mpsc;
 
 use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop};
-use super::state::{Mode, RunInfo, UiState};
+use super::state::{Mode, UiState};
 use super::tail::Tail;
 use super::terminal::TerminalGuard;
 use super::theme::Theme;
-use crate::runner::artifacts::{EVENTS_FILE, WORKFLOW_FILE};
-use crate::runner::{Control, RunFailure, RunOptions, RunSummary, run_workflow};
+use crate::runner::{Control, RunFailure, RunFiles, RunOptions, RunSummary, run_workflow};
 use crate::workflow::Workflow;
 
 /// How a live UI session ended (made once per run, so not boxed).
@@ -26,13 +25,6 @@ pub enum LiveEnd {
     Aborted,
 }
 
-/// What the header shows of the workflow beyond the events.
-pub fn run_info(wf: &Workflow) -> RunInfo {
-    RunInfo {
-        model: wf.uses_llm().then(|| wf.llm.model.clone()),
-    }
-}
-
 /// Runs the workflow on a background thread and shows it until the user
 /// leaves (`q` after the end, or `q` mid-run once the stop has landed).
 pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> io::Result<LiveEnd> {
@@ -43,7 +35,7 @@ pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> i
             .name("crto-runner".into())
             .spawn(move || run_workflow(&wf, &options, &mut ChannelSink(tx), &control))?
     };
-    let mut state = UiState::new(Mode::Live, Theme::from_env(), run_info(wf));
+    let mut state = UiState::new(Mode::Live, Theme::from_env());
     let end = {
         let mut guard = match TerminalGuard::enter() {
             Ok(guard) => guard,
@@ -82,7 +74,7 @@ pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> i
 /// Shows a run directory: a finished run as it ended, a running one as it
 /// goes (its `events.jsonl` polled).
 pub fn view(run_dir: &Path) -> io::Result<()> {
-    let events = run_dir.join(EVENTS_FILE);
+    let events = RunFiles::new(run_dir).events_path();
     let mut tail = Tail::open(&events).map_err(|e| {
         io::Error::new(
             e.kind(),
@@ -93,26 +85,7 @@ pub fn view(run_dir: &Path) -> io::Result<()> {
             ),
         )
     })?;
-    let info = std::fs::read_to_string(run_dir.join(WORKFLOW_FILE))
-        .ok()
-        .and_then(|text| text.parse::<toml::Table>().ok())
-        .map(|table| {
-            let method = table
-                .get("method")
-                .and_then(|m| m.as_str())
-                .unwrap_or("lgc");
-            let model = table
-                .get("llm")
-                .and_then(|l| l.get("model"))
-                .and_then(|m| m.as_str());
-            RunInfo {
-                model: (method != "lgc")
-                    .then(|| model.map(str::to_owned))
-                    .flatten(),
-            }
-        })
-        .unwrap_or_default();
-    let mut state = UiState::new(Mode::View, Theme::from_env(), info);
+    let mut state = UiState::new(Mode::View, Theme::from_env());
     let mut guard = TerminalGuard::enter()?;
     run_loop(
         &mut guard.terminal,

@@ -20,8 +20,8 @@ pub mod theme;
 pub use app::{
     ChannelSink, CrosstermInput, FRAME, InputSource, LoopEnd, Next, RunSource, run_loop,
 };
-pub use live::{LiveEnd, run_info, run_live, view};
-pub use state::{Action, Focus, LlmExchange, Mode, RunInfo, RunPhase, UiState};
+pub use live::{LiveEnd, run_live, view};
+pub use state::{Action, Focus, LlmExchange, Mode, RunPhase, UiState};
 pub use theme::Theme;
 
 #[cfg(test)]

@@ -178,11 +178,12 @@ impl UiState {
         };
         let mut first = Vec::new();
         first.extend(field("workflow", or_dash(&self.name), t.value()));
-        first.extend(field("method", or_dash(&self.method), t.value()));
+        let method = self.method.map(|m| m.as_str()).unwrap_or_default();
+        first.extend(field("method", or_dash(method), t.value()));
         first.extend(field("task", or_dash(&self.task), t.value()));
         first.extend(field(
             "model",
-            self.info.model.clone().unwrap_or_else(|| "-".into()),
+            self.model.clone().unwrap_or_else(|| "-".into()),
             t.value(),
         ));
         if let Some(seed) = self.seed {
@@ -443,7 +444,7 @@ impl UiState {
         let block = block(Span::styled(title, t.title()), t.border(focused));
         let inner = block.inner(area);
         if self.exchanges.is_empty() {
-            let text = if self.info.model.is_none() && self.method == "lgc" {
+            let text = if self.method.is_some_and(|m| !m.uses_llm()) {
                 "no LLM phase in this run"
             } else {
                 "no LLM exchange yet"

@@ -10,19 +10,13 @@ use crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
 use super::theme::Theme;
 use crate::runner::{IterationMetrics, ParseResult, Phase, RunEvent, RunEventKind, RunSummary};
+use crate::workflow::Method;
 
 /// The most LLM exchanges kept for the LLM panel.
 pub const MAX_EXCHANGES: usize = 500;
 
 /// Rows a PgUp/PgDn moves.
 const PAGE: usize = 5;
-
-/// What the workflow says that the events do not (the model).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct RunInfo {
-    /// The LLM model, when the method has an LLM phase.
-    pub model: Option<String>,
-}
 
 /// Whether the UI drives a run (keys reach its `Control`) or only views one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,9 +83,11 @@ pub enum Action {
 pub struct UiState {
     pub mode: Mode,
     pub theme: Theme,
-    pub info: RunInfo,
     pub name: String,
-    pub method: String,
+    /// The run's method (none before `run_started`).
+    pub method: Option<Method>,
+    /// The LLM model, when the method has an LLM phase.
+    pub model: Option<String>,
     pub task: String,
     pub seed: Option<u64>,
     pub horizon: usize,
@@ -127,13 +123,13 @@ pub struct UiState {
 }
 
 impl UiState {
-    pub fn new(mode: Mode, theme: Theme, info: RunInfo) -> UiState {
+    pub fn new(mode: Mode, theme: Theme) -> UiState {
         UiState {
             mode,
             theme,
-            info,
             name: String::new(),
-            method: String::new(),
+            method: None,
+            model: None,
             task: String::new(),
             seed: None,
             horizon: 0,
@@ -197,6 +193,8 @@ impl UiState {
             RunEventKind::RunStarted {
                 name,
                 method,
+                provider: _,
+                model,
                 task,
                 seed,
                 horizon,
@@ -206,7 +204,8 @@ impl UiState {
                 resumed_after,
             } => {
                 self.name.clone_from(name);
-                self.method.clone_from(method);
+                self.method = Some(*method);
+                self.model.clone_from(model);
                 self.task.clone_from(task);
                 self.seed = Some(*seed);
                 self.horizon = *horizon;

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::app::{Next, RunSource};
+use crate::runner::run_files::parse_event;
 use crate::runner::{RunEvent, RunEventKind};
 
 pub const POLL: Duration = Duration::from_millis(200);
@@ -62,14 +63,14 @@ impl Tail {
             if line.iter().all(u8::is_ascii_whitespace) {
                 continue;
             }
-            match serde_json::from_slice::<RunEvent>(line) {
-                Ok(event) => {
+            match parse_event(line) {
+                Some(event) => {
                     if matches!(event.event, RunEventKind::RunFinished(_)) {
                         self.finished = true;
                     }
                     self.queue.push_back(event);
                 }
-                Err(_) => self.skipped += 1,
+                None => self.skipped += 1,
             }
         }
     }

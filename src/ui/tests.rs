@@ -13,11 +13,13 @@ use ratatui::style::Color;
 use ratatui::widgets::Widget;
 
 use super::app::{InputSource, run_loop};
-use super::state::{Action, Focus, MAX_EXCHANGES, Mode, RunInfo, UiState};
+use super::state::{Action, Focus, MAX_EXCHANGES, Mode, UiState};
 use super::theme::Theme;
+use crate::llm::Provider;
 use crate::runner::{
     Control, IterationMetrics, ParseResult, Phase, RunEvent, RunEventKind, RunOutcome, RunSummary,
 };
+use crate::workflow::Method;
 
 const RUN_DIR: &str = "runs/button-press-lgc/20261212-143500-s1";
 
@@ -26,11 +28,15 @@ fn ev(elapsed_s: f64, event: RunEventKind) -> RunEvent {
 }
 
 fn started(method: &str) -> RunEvent {
+    let method: Method = serde_json::from_value(method.into()).unwrap();
+    let llm = method.uses_llm();
     ev(
         0.01,
         RunEventKind::RunStarted {
             name: format!("button-press-{method}"),
-            method: method.into(),
+            method,
+            provider: llm.then_some(Provider::Openai),
+            model: llm.then(|| "smollm2-135m-instruct".into()),
             task: "button-press".into(),
             seed: 1,
             horizon: 200,
@@ -159,8 +165,8 @@ fn replied(step: usize, attempt: usize, parse: ParseResult, reply: &str) -> RunE
     )
 }
 
-fn state_of(mode: Mode, info: RunInfo, events: &[RunEvent]) -> UiState {
-    let mut state = UiState::new(mode, Theme::COLOR, info);
+fn state_of(mode: Mode, events: &[RunEvent]) -> UiState {
+    let mut state = UiState::new(mode, Theme::COLOR);
     for e in events {
         state.apply(e);
     }
@@ -168,7 +174,7 @@ fn state_of(mode: Mode, info: RunInfo, events: &[RunEvent]) -> UiState {
 }
 
 fn lgc_state(events: &[RunEvent]) -> UiState {
-    state_of(Mode::Live, RunInfo::default(), events)
+    state_of(Mode::Live, events)
 }
 
 fn draw(state: &UiState, width: u16, height: u16) -> Terminal<TestBackend> {
@@ -230,13 +236,7 @@ fn mid_llm() -> UiState {
         "Sure! The action is [0.10, 0.35, -0.05, 0.0",
     ));
     events.push(step(Phase::Llm, None, 0, 3, 0.9));
-    state_of(
-        Mode::Live,
-        RunInfo {
-            model: Some("smollm2-135m-instruct".into()),
-        },
-        &events,
-    )
+    state_of(Mode::Live, &events)
 }
 
 #[test]
@@ -403,7 +403,7 @@ fn q_after_the_end_quits_and_the_viewer_quits_at_once() {
     assert_eq!(state.on_key(key(KeyCode::Char('q'))), Action::None);
     assert!(state.should_exit());
 
-    let mut viewer = state_of(Mode::View, RunInfo::default(), &mid_lqr());
+    let mut viewer = state_of(Mode::View, &mid_lqr());
     assert_eq!(viewer.on_key(key(KeyCode::Char('p'))), Action::None);
     assert_eq!(viewer.on_key(key(KeyCode::Char('q'))), Action::None);
     assert!(viewer.should_exit());

@@ -8,21 +8,26 @@
 //! or task kind, referenced files and the scene's sites (through a
 //! [`SceneInspector`], so this module never touches MuJoCo).
 //!
-//! This module knows nothing of `sim`, `llm`, `lgc` or `runner`; they receive
-//! the parts of a `Workflow` they need.
+//! The workflow composes the leaves' own config types (`llm`'s `[llm]` and
+//! `[prompts]`, `lgc`'s enums and defaults, `sim`'s shipped tasks) and
+//! owns only the whole, `[task]` with its custom parts, `[cost]`, `[lqr]`
+//! and `[run]`. It never touches MuJoCo (scenes are inspected through
+//! [`SceneInspector`]) and knows nothing of `runner`.
 
 mod error;
+mod explain;
 mod load;
 mod origin;
 mod schema;
 mod validate;
 
+pub use crate::lgc::{AfterReplay, Curvature, InitKind, PriorKind, RampKind};
+pub use crate::llm::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
+pub use crate::types::GoalAxis;
 pub use error::{Location, WorkflowError};
 pub use load::{Overrides, load};
 pub use origin::{Origin, Origins};
 pub use schema::{
-    AfterReplay, Constrain, CostConfig, Curvature, CustomTask, GoalAxis, InitKind, LlmConfig,
-    LqrConfig, Memory, Method, PriorKind, PromptsConfig, Provider, Ramp, RunConfig, TaskConfig,
-    TaskKind, Workflow,
+    CostConfig, CustomTask, LqrConfig, Method, RunConfig, TaskConfig, TaskKind, Workflow,
 };
 pub use validate::{SceneInspector, check, validate};

@@ -1,4 +1,8 @@
 //! The workflow schema: one struct per TOML table, each with its defaults.
+//! `[llm]` and `[prompts]` are `llm`'s own types, the enums of `[cost]` and
+//! `[lqr]` are `lgc`'s, the shipped tasks are `sim`'s; what is the
+//! workflow's own is the whole, `[task]` (with its custom parts), `[cost]`,
+//! `[lqr]` and `[run]`.
 //!
 //! Every struct denies unknown keys; keys are the field names. The types
 //! are plain serde: a `Workflow` (de)serializes with any format. Paths are
@@ -7,12 +11,17 @@
 //! was loaded from.
 
 use std::fmt;
-use std::num::NonZeroUsize;
 use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::origin::Origins;
+use crate::lgc::{
+    AfterReplay, Curvature, GmmPriorConfig, InitKind, LgcConfig, PriorKind, RampKind,
+};
+use crate::llm::{LlmConfig, PromptsConfig};
+use crate::sim;
+use crate::types::{GoalAxis, choice};
 
 /// A whole workflow, fully resolved: every layer merged, every path absolute.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,24 +93,31 @@ impl Workflow {
 
     /// Whether the method runs the LLM (and so needs prompts and an LLM provider).
     pub fn uses_llm(&self) -> bool {
-        self.method != Method::Lgc
+        self.method.uses_llm()
     }
 }
 
-/// The algorithm a run uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// LLM phase, then LGC seeded with its transitions (the paper's method).
-    #[default]
-    Crto,
-    /// LGC alone from the initial controller.
-    Lgc,
-    /// The LLM controls alone for the whole horizon.
-    Lcct,
+choice! {
+    /// The algorithm a run uses.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "lowercase")]
+    pub enum Method {
+        /// LLM phase, then LGC seeded with its transitions (the paper's method).
+        #[default]
+        Crto,
+        /// LGC alone from the initial controller.
+        Lgc,
+        /// The LLM controls alone for the whole horizon.
+        Lcct,
+    }
 }
 
 impl Method {
+    /// Whether the method has an LLM phase.
+    pub fn uses_llm(self) -> bool {
+        self != Method::Lgc
+    }
+
     /// The spelling used in workflow files.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -118,41 +134,51 @@ impl fmt::Display for Method {
     }
 }
 
-/// Which task the scene implements.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// Which task the scene implements: one of `sim`'s shipped tasks (their
+/// names are theirs), or a custom one whose parts the workflow names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TaskKind {
-    ButtonPress,
-    DrawerClose,
-    WindowClose,
+    Shipped(sim::TaskKind),
     /// Any MJCF whose hand is welded to a mocap body; the workflow names its parts.
     Custom,
 }
 
 impl TaskKind {
-    /// The sites a scene must define for this kind; empty for `Custom`, whose
-    /// sites the workflow names.
-    pub fn required_sites(self) -> &'static [&'static str] {
-        match self {
-            TaskKind::ButtonPress => &["leftEndEffector", "buttonStart", "hole"],
-            TaskKind::DrawerClose => &["rightEndEffector", "leftEndEffector", "handle", "goal"],
-            TaskKind::WindowClose => &[
-                "rightEndEffector",
-                "leftEndEffector",
-                "handleCloseStart",
-                "goal",
-            ],
-            TaskKind::Custom => &[],
-        }
-    }
+    /// The spelling of the custom kind.
+    pub const CUSTOM: &'static str = "custom";
 
     /// The spelling used in workflow files.
     pub fn as_str(self) -> &'static str {
         match self {
-            TaskKind::ButtonPress => "button-press",
-            TaskKind::DrawerClose => "drawer-close",
-            TaskKind::WindowClose => "window-close",
-            TaskKind::Custom => "custom",
+            TaskKind::Shipped(kind) => kind.name(),
+            TaskKind::Custom => TaskKind::CUSTOM,
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<TaskKind> {
+        match name {
+            TaskKind::CUSTOM => Some(TaskKind::Custom),
+            _ => sim::TaskKind::from_name(name).map(TaskKind::Shipped),
+        }
+    }
+
+    /// Every spelling: the shipped tasks, then `custom`.
+    pub fn spellings() -> Vec<String> {
+        let shipped = sim::TaskKind::ALL.iter().map(|k| k.name().to_owned());
+        shipped.chain([TaskKind::CUSTOM.to_owned()]).collect()
+    }
+
+    /// The sites a scene must define for this kind (from `sim`'s task
+    /// spec); empty for `Custom`, whose sites the workflow names.
+    pub fn required_sites(self) -> Vec<String> {
+        match self {
+            TaskKind::Shipped(kind) => kind
+                .spec()
+                .required_sites()
+                .into_iter()
+                .map(str::to_owned)
+                .collect(),
+            TaskKind::Custom => Vec::new(),
         }
     }
 }
@@ -160,6 +186,26 @@ impl TaskKind {
 impl fmt::Display for TaskKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for TaskKind {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for TaskKind {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        TaskKind::from_name(&s).ok_or_else(|| {
+            static NAMES: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+            let names = NAMES.get_or_init(|| {
+                let shipped = sim::TaskKind::ALL.iter().map(|k| k.name());
+                shipped.chain([TaskKind::CUSTOM]).collect()
+            });
+            serde::de::Error::unknown_variant(&s, names)
+        })
     }
 }
 
@@ -253,185 +299,6 @@ impl TaskConfig {
     }
 }
 
-/// Which part of the distance goalDist measures.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GoalAxis {
-    X,
-    Y,
-    Z,
-    /// The full 3-D distance.
-    All,
-}
-
-/// `[prompts]`: the five prompt sections and the demonstrations, each a file
-/// (absolute after loading). Required for methods that run the LLM.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PromptsConfig {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub role: Option<PathBuf>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub state_space: Option<PathBuf>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub action_space: Option<PathBuf>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub feedback: Option<PathBuf>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub task: Option<PathBuf>,
-    /// D_dem: (state, feedback, action) steps as JSONL.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub demos: Option<PathBuf>,
-}
-
-impl PromptsConfig {
-    /// Every prompt key with its value, in file order.
-    pub fn entries(&self) -> [(&'static str, Option<&Path>); 6] {
-        [
-            ("role", self.role.as_deref()),
-            ("state_space", self.state_space.as_deref()),
-            ("action_space", self.action_space.as_deref()),
-            ("feedback", self.feedback.as_deref()),
-            ("task", self.task.as_deref()),
-            ("demos", self.demos.as_deref()),
-        ]
-    }
-}
-
-/// Where the LLM's answers come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Provider {
-    /// Any OpenAI-compatible `/chat/completions` endpoint.
-    #[default]
-    Openai,
-    /// The task's scripted expert; no network.
-    Scripted,
-    /// Answers from a previous run's `llm.jsonl` (`llm.replay`).
-    Replay,
-}
-
-/// How much history each LLM call sees: `"all"` or `"last:N"` (N >= 1):
-/// at least the last N exchanges, dropped N at a time (so N to 2N - 1) to
-/// keep the server's prompt cache valid (see `llm::Conversation`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Memory {
-    #[default]
-    All,
-    Last(NonZeroUsize),
-}
-
-impl fmt::Display for Memory {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Memory::All => f.write_str("all"),
-            Memory::Last(n) => write!(f, "last:{n}"),
-        }
-    }
-}
-
-impl std::str::FromStr for Memory {
-    type Err = ();
-    fn from_str(s: &str) -> Result<Self, ()> {
-        if s == "all" {
-            return Ok(Memory::All);
-        }
-        let n = s.strip_prefix("last:").ok_or(())?;
-        n.parse::<NonZeroUsize>().map(Memory::Last).map_err(|_| ())
-    }
-}
-
-impl Serialize for Memory {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(self)
-    }
-}
-
-impl<'de> Deserialize<'de> for Memory {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        s.parse().map_err(|()| {
-            serde::de::Error::invalid_value(
-                serde::de::Unexpected::Str(&s),
-                &"\"all\" or \"last:N\" with N >= 1",
-            )
-        })
-    }
-}
-
-/// Constrained decoding of the LLM's replies (DESIGN.md section 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Constrain {
-    /// A GBNF grammar (llama.cpp).
-    #[default]
-    Grammar,
-    /// `response_format` with a JSON schema.
-    JsonSchema,
-    None,
-}
-
-/// `[llm]`: the LLM endpoint and the LLM phase.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LlmConfig {
-    pub provider: Provider,
-    pub base_url: String,
-    pub model: String,
-    /// The name of the environment variable holding the API key; the key
-    /// itself is never in a workflow.
-    pub api_key_env: String,
-    pub temperature: f64,
-    pub seed: u64,
-    pub max_tokens: u32,
-    pub stop: Vec<String>,
-    pub timeout_s: u64,
-    /// Transport retries with backoff.
-    pub retries: u32,
-    /// Corrective re-prompts for a non-compliant reply.
-    pub repairs: u32,
-    /// H: length of the LLM trajectory, 1..=task.horizon.
-    pub steps: usize,
-    pub memory: Memory,
-    pub constrain: Constrain,
-    /// A previous run's `llm.jsonl`; required when `provider = "replay"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub replay: Option<PathBuf>,
-}
-
-impl Default for LlmConfig {
-    fn default() -> Self {
-        LlmConfig {
-            provider: Provider::Openai,
-            base_url: "http://127.0.0.1:8080/v1".into(),
-            model: "smollm2-135m-instruct".into(),
-            api_key_env: "OPENAI_API_KEY".into(),
-            temperature: 0.0,
-            seed: 0,
-            max_tokens: 48,
-            stop: Vec::new(),
-            timeout_s: 60,
-            retries: 3,
-            repairs: 2,
-            steps: 20,
-            memory: Memory::All,
-            constrain: Constrain::Grammar,
-            replay: None,
-        }
-    }
-}
-
-/// How the cost weights grow over the horizon.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ramp {
-    #[default]
-    Constant,
-    Linear,
-    Quadratic,
-    FinalOnly,
-}
-
 /// `[cost]`: eq. (11), `l = w_u |u|^2 + w_reach l(d_reach) + w_goal l(d_goal)`
 /// with `l(d) = l1 d^2 + l2 log(d^2 + alpha)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -444,22 +311,13 @@ pub struct CostConfig {
     pub l2: f64,
     /// > 0: keeps the log term finite at d = 0.
     pub alpha: f64,
-    pub ramp: Ramp,
+    pub ramp: RampKind,
     /// Multiplier of the state cost at the last step.
     pub final_weight: f64,
     /// The log term's Hessian in the optimiser's quadratic model: `exact`,
     /// or `non_negative` (its concave radial part clamped to zero, a
     /// Gauss-Newton-like model with exact value and gradient).
     pub curvature: Curvature,
-}
-
-/// How the distance cost's curvature enters the optimiser's model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Curvature {
-    Exact,
-    #[default]
-    NonNegative,
 }
 
 impl Default for CostConfig {
@@ -471,43 +329,11 @@ impl Default for CostConfig {
             l1: 1.0,
             l2: 1.0,
             alpha: 1e-4,
-            ramp: Ramp::Constant,
+            ramp: RampKind::Constant,
             final_weight: 1.0,
             curvature: Curvature::NonNegative,
         }
     }
-}
-
-/// The initial linear-Gaussian controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum InitKind {
-    Pd,
-    #[default]
-    Lqr,
-}
-
-/// What CRTO's replayed rollouts do after the LLM's H steps: the initial
-/// controller with its exploration noise, which holds a state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AfterReplay {
-    /// Hold where the LLM left the arm (the controller sees the state
-    /// shifted back by the LLM's displacement).
-    #[default]
-    HoldEnd,
-    /// Hold the start state, as the initial controller is built (GPS's
-    /// `init_lqr`): the arm is pulled back from where the LLM left it.
-    HoldStart,
-}
-
-/// The dynamics prior.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PriorKind {
-    None,
-    #[default]
-    Gmm,
 }
 
 /// `[lqr]`: the LGC loop (GPS-SPEC.md).
@@ -538,22 +364,47 @@ pub struct LqrConfig {
 }
 
 impl Default for LqrConfig {
+    /// The loop's own defaults; the optimiser's are `lgc`'s.
     fn default() -> Self {
+        let lgc = LgcConfig::default();
+        let gmm = GmmPriorConfig::default();
         LqrConfig {
             iterations: 10,
             samples: 5,
-            kl_step: 0.2,
-            min_step_mult: 0.01,
-            max_step_mult: 10.0,
-            init: InitKind::Lqr,
+            kl_step: lgc.kl_step,
+            min_step_mult: lgc.min_step_mult,
+            max_step_mult: lgc.max_step_mult,
+            init: InitKind::default(),
             init_var: 0.5,
-            prior: PriorKind::Gmm,
+            prior: lgc.prior,
             prior_ratio: 1.0,
-            after_replay: AfterReplay::HoldEnd,
-            max_clusters: 20,
-            min_samples_per_cluster: 40,
-            max_samples: 20,
-            strength: 1.0,
+            after_replay: AfterReplay::default(),
+            max_clusters: gmm.max_clusters,
+            min_samples_per_cluster: gmm.min_samples_per_cluster,
+            max_samples: gmm.max_samples,
+            strength: gmm.strength,
+        }
+    }
+}
+
+impl LqrConfig {
+    /// The optimiser's settings: `lgc`'s defaults with this table's keys
+    /// (the GMM prior seeded with the run's `seed`).
+    pub fn lgc_config(&self, seed: u64) -> LgcConfig {
+        LgcConfig {
+            kl_step: self.kl_step,
+            min_step_mult: self.min_step_mult,
+            max_step_mult: self.max_step_mult,
+            prior: self.prior,
+            gmm: GmmPriorConfig {
+                max_clusters: self.max_clusters,
+                min_samples_per_cluster: self.min_samples_per_cluster,
+                max_samples: self.max_samples,
+                strength: self.strength,
+                seed,
+                ..GmmPriorConfig::default()
+            },
+            ..LgcConfig::default()
         }
     }
 }
@@ -611,22 +462,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn memory_parses_all_and_last_n() {
-        assert_eq!("all".parse(), Ok(Memory::All));
-        assert_eq!(
-            "last:3".parse(),
-            Ok(Memory::Last(NonZeroUsize::new(3).unwrap()))
-        );
-        for bad in ["last:0", "last:", "last:-1", "first:2", "ALL", ""] {
-            assert_eq!(bad.parse::<Memory>(), Err(()), "{bad}");
-        }
-        assert_eq!(
-            Memory::Last(NonZeroUsize::new(7).unwrap()).to_string(),
-            "last:7"
-        );
-    }
-
-    #[test]
     fn clean_resolves_dots_lexically() {
         assert_eq!(clean(Path::new("/a/b/../c/./d")), PathBuf::from("/a/c/d"));
         assert_eq!(clean(Path::new("a/../../b")), PathBuf::from("../b"));
@@ -635,17 +470,17 @@ mod tests {
     }
 
     #[test]
-    fn required_sites_are_fixed_per_shipped_kind() {
+    fn required_sites_come_from_the_task_spec() {
         assert_eq!(
-            TaskKind::ButtonPress.required_sites(),
+            TaskKind::Shipped(sim::TaskKind::ButtonPress).required_sites(),
             ["leftEndEffector", "buttonStart", "hole"]
         );
         assert_eq!(
-            TaskKind::DrawerClose.required_sites(),
+            TaskKind::Shipped(sim::TaskKind::DrawerClose).required_sites(),
             ["rightEndEffector", "leftEndEffector", "handle", "goal"]
         );
         assert_eq!(
-            TaskKind::WindowClose.required_sites(),
+            TaskKind::Shipped(sim::TaskKind::WindowClose).required_sites(),
             [
                 "rightEndEffector",
                 "leftEndEffector",
@@ -654,5 +489,17 @@ mod tests {
             ]
         );
         assert!(TaskKind::Custom.required_sites().is_empty());
+    }
+
+    #[test]
+    fn task_kinds_are_spelled_as_sim_names_them() {
+        assert_eq!(
+            TaskKind::spellings(),
+            ["button-press", "drawer-close", "window-close", "custom"]
+        );
+        for name in TaskKind::spellings() {
+            assert_eq!(TaskKind::from_name(&name).unwrap().as_str(), name);
+        }
+        assert_eq!(TaskKind::from_name("button_press"), None);
     }
 }

@@ -1,17 +1,21 @@
 //! Semantic checks of a loaded workflow: value ranges, keys that the method
 //! or task kind requires, referenced files, and the scene's sites, bodies
 //! and joints (read through a [`SceneInspector`]; this module never opens
-//! MuJoCo itself).
+//! MuJoCo itself). A shipped task's required sites are its `sim` task
+//! spec's; a custom task's are the ones its `[task]` names.
 
 use std::path::Path;
 
 use super::error::WorkflowError;
-use super::load::{Overrides, add_fix, load};
+use super::explain::add_fix;
+use super::load::{Overrides, load};
 use super::origin::Origins;
-use super::schema::{Provider, TaskKind, Workflow};
+use super::schema::{TaskConfig, TaskKind, Workflow};
+use crate::llm::Provider;
+use crate::types::{Choice, GoalAxis};
 
 /// What validation needs to know about a scene. The MuJoCo-backed
-/// implementation lives in `sim`; tests use a fake.
+/// implementation is `runner::plan::MujocoInspector`; tests use a fake.
 pub trait SceneInspector {
     /// The names of the scene's sites, or why the scene cannot be read.
     fn sites(&self, scene: &Path) -> Result<Vec<String>, String>;
@@ -44,22 +48,119 @@ pub fn validate(workflow: &Workflow, inspector: &dyn SceneInspector) -> Result<(
 }
 
 /// The keys of `[task]` that only `kind = "custom"` takes, with an example.
-const CUSTOM_KEYS: [(&str, &str, bool); 11] = [
-    (
+/// One key of a custom task: how to tell it is set, whether it is
+/// required, what it holds and an example line.
+struct CustomKey {
+    name: &'static str,
+    given: fn(&TaskConfig) -> bool,
+    required: bool,
+    expected: fn() -> String,
+    example: &'static str,
+}
+
+const fn key(
+    name: &'static str,
+    given: fn(&TaskConfig) -> bool,
+    required: bool,
+    expected: fn() -> String,
+    example: &'static str,
+) -> CustomKey {
+    CustomKey {
+        name,
+        given,
+        required,
+        expected,
+        example,
+    }
+}
+
+fn position() -> String {
+    "a position [x, y, z] in metres".into()
+}
+
+fn site() -> String {
+    "a site name".into()
+}
+
+/// The keys of `[task]` that only `kind = "custom"` takes, in file order.
+const CUSTOM_KEYS: [CustomKey; 11] = [
+    key(
         "tcp_sites",
-        "tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]",
+        |t| t.tcp_sites.is_some(),
         true,
+        || "an array of site names (the TCP is their mean)".into(),
+        "tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]",
     ),
-    ("object_site", "object_site = \"handle\"", true),
-    ("goal_site", "goal_site = \"goal\"", true),
-    ("goal_axis", "goal_axis = \"y\"", true),
-    ("success_threshold", "success_threshold = 0.05", true),
-    ("hand_init", "hand_init = [0.0, 0.6, 0.2]", true),
-    ("fixture_body", "fixture_body = \"drawer\"", true),
-    ("object_low", "object_low = [-0.1, 0.9, 0.04]", true),
-    ("object_high", "object_high = [0.1, 0.9, 0.04]", true),
-    ("object_joint", "object_joint = \"goal_slidey\"", false),
-    ("object_joint_init", "object_joint_init = 0.0", false),
+    key(
+        "object_site",
+        |t| t.object_site.is_some(),
+        true,
+        site,
+        "object_site = \"handle\"",
+    ),
+    key(
+        "goal_site",
+        |t| t.goal_site.is_some(),
+        true,
+        site,
+        "goal_site = \"goal\"",
+    ),
+    key(
+        "goal_axis",
+        |t| t.goal_axis.is_some(),
+        true,
+        || format!("one of: {}", GoalAxis::spellings().join(", ")),
+        "goal_axis = \"y\"",
+    ),
+    key(
+        "success_threshold",
+        |t| t.success_threshold.is_some(),
+        true,
+        || "a distance in metres".into(),
+        "success_threshold = 0.05",
+    ),
+    key(
+        "hand_init",
+        |t| t.hand_init.is_some(),
+        true,
+        position,
+        "hand_init = [0.0, 0.6, 0.2]",
+    ),
+    key(
+        "fixture_body",
+        |t| t.fixture_body.is_some(),
+        true,
+        || "the name of a mocap body".into(),
+        "fixture_body = \"drawer\"",
+    ),
+    key(
+        "object_low",
+        |t| t.object_low.is_some(),
+        true,
+        position,
+        "object_low = [-0.1, 0.9, 0.04]",
+    ),
+    key(
+        "object_high",
+        |t| t.object_high.is_some(),
+        true,
+        position,
+        "object_high = [0.1, 0.9, 0.04]",
+    ),
+    key(
+        "object_joint",
+        |t| t.object_joint.is_some(),
+        false,
+        || "a joint name".into(),
+        "object_joint = \"goal_slidey\"",
+    ),
+    key(
+        "object_joint_init",
+        |t| t.object_joint_init.is_some(),
+        false,
+        || "a joint position".into(),
+        "object_joint_init = 0.0",
+    ),
 ];
 
 struct Checker<'a> {
@@ -156,23 +257,10 @@ impl Checker<'_> {
     fn task(&self, w: &Workflow) -> Result<(), WorkflowError> {
         let t = &w.task;
         self.at_least("task.horizon", t.horizon, 1)?;
-        let given = [
-            t.tcp_sites.is_some(),
-            t.object_site.is_some(),
-            t.goal_site.is_some(),
-            t.goal_axis.is_some(),
-            t.success_threshold.is_some(),
-            t.hand_init.is_some(),
-            t.fixture_body.is_some(),
-            t.object_low.is_some(),
-            t.object_high.is_some(),
-            t.object_joint.is_some(),
-            t.object_joint_init.is_some(),
-        ];
         if t.kind != TaskKind::Custom {
-            if let Some(((name, _, _), _)) = CUSTOM_KEYS.iter().zip(given).find(|(_, g)| *g) {
+            if let Some(k) = CUSTOM_KEYS.iter().find(|k| (k.given)(t)) {
                 return Err(WorkflowError::NotAllowed {
-                    at: self.origins.at(&format!("task.{name}")),
+                    at: self.origins.at(&format!("task.{}", k.name)),
                     reason: format!("for kind {:?}", t.kind.as_str()),
                     fix: "the shipped tasks fix their sites, threshold and ranges; remove the key, or use kind = \"custom\"".into(),
                 });
@@ -180,19 +268,9 @@ impl Checker<'_> {
             return Ok(());
         }
         let custom = "kind = \"custom\"".to_string();
-        for ((name, example, required), given) in CUSTOM_KEYS.iter().zip(given) {
-            if *required && !given {
-                let key = format!("task.{name}");
-                let expected = match *name {
-                    "tcp_sites" => "an array of site names (the TCP is their mean)",
-                    "object_site" | "goal_site" => "a site name",
-                    "goal_axis" => "one of: x, y, z, all",
-                    "success_threshold" => "a distance in metres",
-                    "fixture_body" => "the name of a mocap body",
-                    _ => "a position [x, y, z] in metres",
-                };
-                return Err(self.missing(&key, custom, expected, example));
-            }
+        if let Some(k) = CUSTOM_KEYS.iter().find(|k| k.required && !(k.given)(t)) {
+            let key = format!("task.{}", k.name);
+            return Err(self.missing(&key, custom, &(k.expected)(), k.example));
         }
         if t.object_joint_init.is_some() && t.object_joint.is_none() {
             return Err(self.missing(
@@ -396,9 +474,8 @@ impl Checker<'_> {
                 .task
                 .kind
                 .required_sites()
-                .iter()
-                .filter(|s| !sites.iter().any(|have| have == *s))
-                .map(|s| s.to_string())
+                .into_iter()
+                .filter(|s| !sites.contains(s))
                 .collect();
             if !missing.is_empty() {
                 return Err(WorkflowError::MissingSites {
@@ -448,11 +525,7 @@ impl Checker<'_> {
 }
 
 fn method_name(w: &Workflow) -> &'static str {
-    match w.method {
-        super::Method::Crto => "crto",
-        super::Method::Lgc => "lgc",
-        super::Method::Lcct => "lcct",
-    }
+    w.method.as_str()
 }
 
 fn task_dir(w: &Workflow) -> &'static str {

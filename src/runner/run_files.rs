@@ -1,0 +1,176 @@
+//! The one reader of a run directory (the files [`super::artifacts`]
+//! writes): its iterations, events, summary, resolved workflow and
+//! checkpoints, typed. `report`, `ui`, `sweep` and `--resume` read runs
+//! through [`RunFiles`] only.
+//!
+//! A run directory is read as it is, finished or not: a CSV row or an
+//! events line cut short by a kill is skipped, never an error.
+
+use std::fs::{self, File};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+
+use super::artifacts::{
+    self, ArtifactError, CHECKPOINT_DIR, EVENTS_FILE, ITERATIONS_FILE, SUMMARY_FILE, TIMINGS_FILE,
+    WORKFLOW_FILE, io,
+};
+use super::events::{IterationMetrics, RunEvent, RunSummary};
+use crate::workflow::Workflow;
+
+/// A run directory, for reading.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunFiles {
+    root: PathBuf,
+}
+
+impl RunFiles {
+    pub fn new(root: &Path) -> RunFiles {
+        RunFiles {
+            root: root.to_path_buf(),
+        }
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Whether the folder looks like a run directory: a `workflow.toml`
+    /// next to an `events.jsonl` or an `iterations.csv`.
+    pub fn is_run_dir(&self) -> bool {
+        self.has_workflow()
+            && (self.root.join(EVENTS_FILE).is_file() || self.root.join(ITERATIONS_FILE).is_file())
+    }
+
+    /// Whether it has its resolved `workflow.toml`.
+    pub fn has_workflow(&self) -> bool {
+        self.root.join(WORKFLOW_FILE).is_file()
+    }
+
+    pub fn events_path(&self) -> PathBuf {
+        self.root.join(EVENTS_FILE)
+    }
+
+    /// The rows of `iterations.csv` with their `timings.csv` times (a
+    /// missing or partial file reads as what it holds).
+    pub fn iterations(&self) -> Vec<IterationMetrics> {
+        let rows = |file: &str| -> Vec<Vec<f64>> {
+            let Ok(mut reader) = csv::Reader::from_path(self.root.join(file)) else {
+                return Vec::new();
+            };
+            reader
+                .records()
+                .filter_map(|r| r.ok())
+                .filter_map(|r| {
+                    r.iter()
+                        .map(|f| f.parse().ok())
+                        .collect::<Option<Vec<f64>>>()
+                })
+                .collect()
+        };
+        let timings = rows(TIMINGS_FILE);
+        rows(ITERATIONS_FILE)
+            .iter()
+            .filter_map(|row| {
+                let t = timings.iter().find(|t| t.first() == row.first());
+                IterationMetrics::from_rows(row, t.map(Vec::as_slice))
+            })
+            .collect()
+    }
+
+    /// The resolved workflow's text.
+    pub fn workflow_text(&self) -> Result<String, ArtifactError> {
+        let path = self.root.join(WORKFLOW_FILE);
+        fs::read_to_string(&path).map_err(io("read", &path))
+    }
+
+    /// The resolved workflow as a TOML table (for any dotted key, such as
+    /// `compare --by`).
+    pub fn workflow_table(&self) -> Result<toml::Table, ArtifactError> {
+        self.workflow_text()?
+            .parse()
+            .map_err(|e: toml::de::Error| ArtifactError::Corrupt {
+                path: self.root.join(WORKFLOW_FILE),
+                message: e.message().to_owned(),
+            })
+    }
+
+    /// The resolved workflow, typed (its paths are absolute already).
+    pub fn workflow(&self) -> Result<Workflow, ArtifactError> {
+        toml::from_str(&self.workflow_text()?).map_err(|e| ArtifactError::Corrupt {
+            path: self.root.join(WORKFLOW_FILE),
+            message: e.message().to_owned(),
+        })
+    }
+
+    /// `summary.json`: written at the start and rewritten at the end.
+    pub fn summary(&self) -> Result<RunSummary, ArtifactError> {
+        read_json(&self.root.join(SUMMARY_FILE))
+    }
+
+    /// Streams `events.jsonl`, one item a line: `None` for a line that
+    /// does not parse (cut short by a kill, or an event kind this build
+    /// does not know). A missing file reads as no events.
+    pub fn events(&self) -> impl Iterator<Item = Option<RunEvent>> {
+        let lines = File::open(self.events_path())
+            .map(|f| BufReader::new(f).split(b'\n'))
+            .ok();
+        lines
+            .into_iter()
+            .flatten()
+            .map_while(Result::ok)
+            .filter(|line| !line.iter().all(u8::is_ascii_whitespace))
+            .map(|line| parse_event(&line))
+    }
+
+    /// The completed iterations that have a checkpoint, in order.
+    pub fn checkpoints(&self) -> Vec<usize> {
+        let mut found: Vec<usize> = fs::read_dir(self.root.join(CHECKPOINT_DIR))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| checkpoint_iteration(&e.file_name().to_string_lossy()))
+            .collect();
+        found.sort_unstable();
+        found
+    }
+
+    /// The last checkpoint: its iteration and contents (`--resume`).
+    pub fn latest_checkpoint<T: DeserializeOwned>(&self) -> Result<(usize, T), ArtifactError> {
+        let dir = self.root.join(CHECKPOINT_DIR);
+        if !dir.is_dir() {
+            return Err(ArtifactError::NotARun {
+                path: self.root.clone(),
+                missing: "checkpoint/",
+            });
+        }
+        let n = *self
+            .checkpoints()
+            .last()
+            .ok_or_else(|| ArtifactError::NothingToResume {
+                path: self.root.clone(),
+            })?;
+        Ok((n, read_json(&dir.join(artifacts::checkpoint_name(n)))?))
+    }
+}
+
+fn checkpoint_iteration(name: &str) -> Option<usize> {
+    name.strip_prefix("iter-")
+        .and_then(|s| s.strip_suffix(".json"))
+        .and_then(|s| s.parse::<usize>().ok())
+}
+
+/// One line of `events.jsonl`, or `None` when it does not parse.
+pub fn parse_event(line: &[u8]) -> Option<RunEvent> {
+    serde_json::from_slice(line).ok()
+}
+
+/// Reads a JSON file whole.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
+    let text = fs::read_to_string(path).map_err(io("read", path))?;
+    serde_json::from_str(&text).map_err(|e| ArtifactError::Corrupt {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}

@@ -1,0 +1,126 @@
+//! Plain data every layer shares: the action, the step's feedback and the
+//! goal axis, plus [`Choice`], the one source of an enum's spellings. No
+//! behaviour beyond accessors; `sim` produces these values, `llm` renders
+//! them, `runner` records them, and none of them has to know the others.
+
+use serde::{Deserialize, Serialize};
+
+/// Declares a fieldless enum and implements [`Choice`] for it from the
+/// same variant list, so the list of values is written once.
+macro_rules! choice {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident ),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        $vis enum $name {
+            $( $(#[$vmeta])* $variant ),+
+        }
+
+        impl $crate::types::Choice for $name {
+            const ALL: &'static [Self] = &[$($name::$variant),+];
+        }
+    };
+}
+pub(crate) use choice;
+
+/// A control: `[dx, dy, dz, grip]`, each in [-1, 1] (clipped if outside).
+pub type Action = [f64; 4];
+
+/// What one step reports: the paper's feedback message (eq. 6) plus the
+/// positions the optimiser's state and cost need.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Feedback {
+    /// Control steps taken since reset (0 for the reset feedback).
+    pub step: usize,
+    /// Arm joint angles right_j0..right_j6 (rad).
+    pub qpos: [f64; 7],
+    /// Arm joint velocities (rad/s).
+    pub qvel: [f64; 7],
+    /// Meta-World v1 reward.
+    pub reward: f64,
+    /// TCP to object distance (m).
+    pub reach_dist: f64,
+    /// Object to goal distance along the task axis (m).
+    pub goal_dist: f64,
+    /// goalDist <= the task's threshold.
+    pub success: bool,
+    /// TCP position (mean of the task's TCP sites).
+    pub tcp: [f64; 3],
+    /// Object position.
+    pub object: [f64; 3],
+    /// Goal position.
+    pub goal: [f64; 3],
+    /// The hand's mocap target after the step. It integrates the actions and
+    /// can run ahead of a blocked hand, so it is part of the system's state.
+    pub hand_target: [f64; 3],
+}
+
+impl Feedback {
+    /// The 14-D joint state the LLM sees: 7 angles then 7 velocities.
+    pub fn joint_state(&self) -> [f64; 14] {
+        let mut x = [0.0; 14];
+        x[..7].copy_from_slice(&self.qpos);
+        x[7..].copy_from_slice(&self.qvel);
+        x
+    }
+}
+
+choice! {
+    /// Along which axis goalDist is measured, or the full 3-D distance.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum GoalAxis {
+        X,
+        Y,
+        Z,
+        /// The full 3-D distance.
+        All,
+    }
+}
+
+impl GoalAxis {
+    /// The coordinate index, or `None` for the full distance.
+    pub fn index(self) -> Option<usize> {
+        match self {
+            GoalAxis::X => Some(0),
+            GoalAxis::Y => Some(1),
+            GoalAxis::Z => Some(2),
+            GoalAxis::All => None,
+        }
+    }
+}
+
+/// An enum whose values a workflow spells as strings. The spellings are the
+/// enum's own serde names, so error messages and documentation cannot drift
+/// from what the file loader accepts. Implemented by [`choice!`].
+pub trait Choice: Sized + Copy + Serialize + 'static {
+    /// Every value, in declaration order.
+    const ALL: &'static [Self];
+
+    /// The value as a workflow file spells it.
+    fn spelling(self) -> String {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(s)) => s,
+            other => unreachable!("a choice enum serialises to a string, not {other:?}"),
+        }
+    }
+
+    /// Every spelling, in declaration order.
+    fn spellings() -> Vec<String> {
+        Self::ALL.iter().map(|v| v.spelling()).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spellings_are_serde_names() {
+        assert_eq!(GoalAxis::spellings(), ["x", "y", "z", "all"]);
+        assert_eq!(GoalAxis::All.spelling(), "all");
+    }
+}

@@ -1,0 +1,136 @@
+//! The runs `crto plot` and `crto compare` are tested on (made once per
+//! test binary, real MuJoCo, short), and helpers to run and read them.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+use serde_json::Value;
+
+use super::common::crto;
+
+pub fn output(cmd: &mut Command) -> Output {
+    cmd.output().unwrap()
+}
+
+pub fn assert_ok(cmd: &mut Command) -> Output {
+    let out = output(cmd);
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Short runs: 50 steps, two iterations.
+pub const SHORT: [&str; 4] = ["--set", "task.horizon=50", "--set", "lqr.iterations=2"];
+
+pub fn run_args(workflow: &str) -> Vec<String> {
+    let mut args = vec![
+        "run".to_owned(),
+        format!("workflows/{workflow}.toml"),
+        "--headless".to_owned(),
+    ];
+    args.extend(SHORT.iter().map(|s| s.to_string()));
+    if workflow.ends_with("crto") || workflow.ends_with("lcct") {
+        args.extend(["--set".to_owned(), "llm.provider=\"scripted\"".to_owned()]);
+    }
+    args
+}
+
+/// The run directories a run wrote under `out/<name>/`.
+pub fn run_dirs(out: &Path, name: &str) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join(name))
+        .unwrap()
+        .map(|d| d.unwrap().path())
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+/// The runs every test reads; made once.
+pub struct Runs {
+    _root: tempfile::TempDir,
+    /// Holds every run below.
+    pub root: PathBuf,
+    /// button-press LGC, seeds 1 and 2, finished.
+    pub lgc: Vec<PathBuf>,
+    /// button-press LGC seed 3, killed (SIGKILL) after its first iteration.
+    pub killed: PathBuf,
+    pub crto: PathBuf,
+    pub lcct: PathBuf,
+}
+
+pub fn runs() -> &'static Runs {
+    static RUNS: OnceLock<Runs> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let root = tempfile::tempdir().unwrap();
+        let out = root.path().to_path_buf();
+        for seed in [1, 2] {
+            assert_ok(
+                crto()
+                    .args(run_args("button-press-lgc"))
+                    .args(["--set", &format!("seed={seed}")])
+                    .arg("--out")
+                    .arg(&out),
+            );
+        }
+        for workflow in ["button-press-crto", "button-press-lcct"] {
+            assert_ok(crto().args(run_args(workflow)).arg("--out").arg(&out));
+        }
+        // Killed after iteration 1 of 10: it has no final summary.
+        let killed_out = out.join("killed");
+        let mut args = run_args("button-press-lgc");
+        args.extend(["--set", "lqr.iterations=10", "--set", "seed=3", "--json"].map(String::from));
+        let mut child = crto()
+            .args(&args)
+            .arg("--out")
+            .arg(&killed_out)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let stdout = child.stdout.take().unwrap();
+        for line in BufReader::new(stdout).lines() {
+            let event: Value = serde_json::from_str(&line.unwrap()).unwrap();
+            if event["event"]["type"] == "iteration_finished" {
+                break;
+            }
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let killed = run_dirs(&killed_out, "button-press-lgc").pop().unwrap();
+        let lgc = run_dirs(&out, "button-press-lgc");
+        assert_eq!(lgc.len(), 2, "{lgc:?}");
+        Runs {
+            lgc,
+            killed,
+            crto: run_dirs(&out, "button-press-crto").pop().unwrap(),
+            lcct: run_dirs(&out, "button-press-lcct").pop().unwrap(),
+            root: out,
+            _root: root,
+        }
+    })
+}
+
+/// Width and height from a PNG's IHDR chunk.
+pub fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        path.display()
+    );
+    assert_eq!(&bytes[12..16], b"IHDR", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+pub fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
