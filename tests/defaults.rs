@@ -64,6 +64,8 @@ const WORKFLOW: &str =
     "name = \"t\"\nmethod = \"lgc\"\n[task]\nkind = \"button-press\"\nscene = \"s.xml\"\n";
 
 /// Loads a valid workflow with `--set key=value` (a TOML value).
+// `Jail::expect_with` takes a closure returning figment's (large) error type.
+#[allow(clippy::result_large_err)]
 fn load_with(key: &str, value: &str) -> Result<(), WorkflowError> {
     let mut out = Ok(());
     Jail::expect_with(|j| {
