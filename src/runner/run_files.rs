@@ -174,3 +174,95 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
         message: e.to_string(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use std::io::Write;
+
+    use super::*;
+    use crate::runner::artifacts::RunDir;
+    use crate::runner::events::RunEventKind;
+    use crate::workflow::Method;
+
+    const WORKFLOW: &str = "name = \"t\"\nmethod = \"lgc\"\nseed = 3\n\n[task]\nkind = \"button-press\"\nscene = \"/s.xml\"\n";
+
+    fn started() -> RunEvent {
+        RunEvent {
+            elapsed_s: 0.0,
+            event: RunEventKind::RunStarted {
+                name: "t".into(),
+                method: Method::Lgc,
+                provider: None,
+                model: None,
+                task: "button-press".into(),
+                seed: 3,
+                horizon: 2,
+                iterations: 4,
+                samples: 2,
+                run_dir: "d".into(),
+                resumed_after: None,
+            },
+        }
+    }
+
+    #[test]
+    fn reads_what_the_writer_wrote_and_skips_a_line_cut_short() {
+        let out = tempfile::tempdir().unwrap();
+        let mut dir = RunDir::create(out.path(), "t", 3, WORKFLOW).unwrap();
+        dir.append_event(&started()).unwrap();
+        for k in [2, 10, 9] {
+            dir.write_checkpoint(k, &serde_json::json!({ "iteration": k }))
+                .unwrap();
+        }
+        let files = RunFiles::new(dir.root());
+        assert!(files.is_run_dir());
+        // Each checkpoint removes the earlier ones; 9 was written after 10.
+        assert_eq!(files.checkpoints(), [9, 10]);
+        let (k, value): (usize, serde_json::Value) = files.latest_checkpoint().unwrap();
+        assert_eq!((k, value["iteration"].as_u64()), (10, Some(10)));
+
+        let workflow = files.workflow().unwrap();
+        assert_eq!((workflow.method, workflow.seed), (Method::Lgc, 3));
+        assert_eq!(
+            files.workflow_table().unwrap()["task"]["kind"].as_str(),
+            Some("button-press")
+        );
+        assert!(files.summary().is_err(), "no summary.json yet");
+
+        // A kill mid-write leaves half a line.
+        let mut events = std::fs::OpenOptions::new()
+            .append(true)
+            .open(files.events_path())
+            .unwrap();
+        events.write_all(b"{\"elapsed_s\":0.1,\"ev").unwrap();
+        let read: Vec<Option<RunEvent>> = files.events().collect();
+        assert_eq!(read.len(), 2);
+        assert_eq!(read[0], Some(started()));
+        assert_eq!(read[1], None);
+        assert!(files.iterations().is_empty(), "only the header");
+    }
+
+    #[test]
+    fn a_folder_without_checkpoints_is_named() {
+        let out = tempfile::tempdir().unwrap();
+        let files = RunFiles::new(out.path());
+        assert!(!files.is_run_dir());
+        let err = files
+            .latest_checkpoint::<serde_json::Value>()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.ends_with("is not a crto run directory (no checkpoint/)"),
+            "{err}"
+        );
+        std::fs::create_dir(out.path().join(CHECKPOINT_DIR)).unwrap();
+        let err = files
+            .latest_checkpoint::<serde_json::Value>()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("has no completed iteration to resume from"),
+            "{err}"
+        );
+    }
+}
