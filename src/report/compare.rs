@@ -410,7 +410,7 @@ mod tests {
             workflow,
             summary: Some(RunSummary {
                 name: format!("{task}-{method}"),
-                method: method.to_owned(),
+                method: serde_json::from_value(method.into()).unwrap(),
                 task: task.to_owned(),
                 seed,
                 outcome: RunOutcome::Completed,

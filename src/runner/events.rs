@@ -159,7 +159,7 @@ impl IterationMetrics {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
     pub name: String,
-    pub method: String,
+    pub method: Method,
     pub task: String,
     pub seed: u64,
     #[serde(flatten)]

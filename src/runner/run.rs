@@ -97,7 +97,7 @@ pub fn run_workflow(
     let run_dir = dir.root().display().to_string();
     let mut summary = RunSummary {
         name: wf.name.clone(),
-        method: wf.method.as_str().to_owned(),
+        method: wf.method,
         task: spec.name.clone(),
         seed: wf.seed,
         outcome: RunOutcome::Running,

@@ -129,7 +129,7 @@ fn iterations(k: usize) -> Vec<RunEvent> {
 fn summary(outcome: RunOutcome, completed: usize) -> RunSummary {
     RunSummary {
         name: "button-press-lgc".into(),
-        method: "lgc".into(),
+        method: Method::Lgc,
         task: "button-press".into(),
         seed: 1,
         outcome,
