@@ -184,7 +184,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         sets: args.sets.clone(),
     };
     let file = match (&args.file, &args.resume) {
-        (_, Some(dir)) => dir.join(crate::runner::artifacts::WORKFLOW_FILE),
+        (_, Some(dir)) => crate::runner::RunFiles::new(dir).workflow_path(),
         (Some(file), None) => file.clone(),
         (None, None) => {
             return Err(Error::Usage(

@@ -48,6 +48,12 @@ impl RunFiles {
         self.root.join(WORKFLOW_FILE).is_file()
     }
 
+    /// The resolved workflow's file (`crto run --resume` loads it as a
+    /// workflow, with its layers and `--set`s).
+    pub fn workflow_path(&self) -> PathBuf {
+        self.root.join(WORKFLOW_FILE)
+    }
+
     pub fn events_path(&self) -> PathBuf {
         self.root.join(EVENTS_FILE)
     }
