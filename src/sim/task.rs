@@ -4,67 +4,14 @@
 //! The three shipped tasks follow Meta-World v1 (`METAWORLD.md`); a custom
 //! task names its own sites for any scene whose hand is welded to a mocap
 //! body. A shipped task is one module in `sim/tasks/` (its name, scene,
-//! spec and expert route) and one line in the `shipped_tasks!` registry
-//! below; CONTRIBUTING.md lists the other files (scene, prompts, workflows).
+//! spec and expert route) and one line in the registry in
+//! `sim/tasks/mod.rs`; CONTRIBUTING.md lists the other files (scene,
+//! prompts, workflows).
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::types::Feedback;
+pub use super::tasks::TaskKind;
 pub use crate::types::GoalAxis;
-
-/// Declares the shipped tasks from one list of `Variant => module` lines:
-/// the [`TaskKind`] enum and its dispatch to each task module's `NAME`,
-/// `SCENE`, `spec` and `waypoint` (the expert's route).
-macro_rules! shipped_tasks {
-    ($($variant:ident => $module:ident),+ $(,)?) => {
-        /// The shipped tasks.
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-        pub enum TaskKind {
-            $($variant),+
-        }
-
-        impl TaskKind {
-            pub const ALL: [TaskKind; [$(stringify!($variant)),+].len()] =
-                [$(TaskKind::$variant),+];
-
-            /// The task's name as the CLI and workflow files spell it.
-            pub fn name(self) -> &'static str {
-                match self {
-                    $(TaskKind::$variant => super::tasks::$module::NAME),+
-                }
-            }
-
-            /// The shipped scene's file name inside `scenes/`.
-            pub fn scene_file(self) -> &'static str {
-                match self {
-                    $(TaskKind::$variant => super::tasks::$module::SCENE),+
-                }
-            }
-
-            /// The Meta-World v1 specification of this task.
-            pub fn spec(self) -> TaskSpec {
-                let base = TaskSpec::meta_world(self);
-                match self {
-                    $(TaskKind::$variant => super::tasks::$module::spec(base)),+
-                }
-            }
-
-            /// Where the task's scripted expert steers the TCP next.
-            pub(super) fn waypoint(self, feedback: &Feedback) -> [f64; 3] {
-                match self {
-                    $(TaskKind::$variant => super::tasks::$module::waypoint(feedback)),+
-                }
-            }
-        }
-    };
-}
-
-// The registry: one line per shipped task, its module in `sim/tasks/`.
-shipped_tasks! {
-    ButtonPress => button_press,
-    DrawerClose => drawer_close,
-    WindowClose => window_close,
-}
 
 impl TaskKind {
     pub fn from_name(name: &str) -> Option<TaskKind> {
@@ -139,7 +86,7 @@ impl TaskSpec {
     /// What the three Meta-World tasks share: the finger-mean TCP, the
     /// `goal` site, the y axis, the hand's start and bounds, a clipped
     /// reward and 200 steps. Each task module overrides its own parts.
-    fn meta_world(kind: TaskKind) -> TaskSpec {
+    pub(super) fn meta_world(kind: TaskKind) -> TaskSpec {
         TaskSpec {
             name: kind.name().to_owned(),
             kind: Some(kind),
