@@ -1,7 +1,7 @@
 <!--
   crto: shared Sawyer arm, table and physics options for the Meta-World v1 tasks.
 
-  Built from primitives with the numbers in /work/shared/METAWORLD.md (Meta-World
+  Built from primitives with Meta-World's numbers (docs/tasks.md; Meta-World
   commit 0875192, assets_v1/sawyer_xyz_base.xml + shared_config.xml). Meshes are
   replaced by collision primitives; the link inertials are Meta-World's.
 

@@ -1,6 +1,6 @@
-//! End to end on the golden problem regenerated from PROBLEM.md: the same
-//! system and noise as GPS's run, 10 LGC iterations, exact expected cost of
-//! each controller on the true system.
+//! End to end on the golden problem regenerated from its definition in
+//! `tests/data/gps-lqr/PROVENANCE.md`: the same system and noise as GPS's run,
+//! 10 LGC iterations, exact expected cost of each controller on the true system.
 
 #[path = "common/lgc.rs"]
 mod common;

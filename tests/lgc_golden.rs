@@ -1,5 +1,5 @@
 //! Golden tests against GPS's own numbers on the synthetic linear system
-//! (`shared/golden/gps-lqr`): dynamics fit under the dumped prior, initial
+//! (`tests/data/gps-lqr`): dynamics fit under the dumped prior, initial
 //! state, cost expansion, backward pass at the dumped η, and the η search.
 
 #[path = "common/lgc.rs"]

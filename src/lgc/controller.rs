@@ -1,5 +1,5 @@
 //! The linear-Gaussian controller π_t(u | x) = N(K_t x + k_t, Σ_t) and GPS's
-//! initialisers `init_pd` and `init_lqr` (GPS-SPEC §f).
+//! initialisers `init_pd` and `init_lqr` (docs/lgc.md §f).
 //!
 //! Owns the controller's data and sampling; the LQR that improves it lives in `lqr`.
 

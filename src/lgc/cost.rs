@@ -1,5 +1,5 @@
 //! Costs ℓ_t(x, u) with value, gradient and Hessian, and their quadratic
-//! expansion about the samples (GPS-SPEC §b).
+//! expansion about the samples (docs/lgc.md §b).
 //!
 //! Owns the cost terms (action, state target, the paper's distance cost),
 //! GPS's ramps, their sum, and the averaged model (cc, c, C) that the LQR
@@ -363,7 +363,7 @@ impl Cost for CostSum {
     }
 }
 
-/// The quadratic cost model about the origin, averaged over samples (GPS-SPEC §b.4):
+/// The quadratic cost model about the origin, averaged over samples (docs/lgc.md §b.4):
 /// ℓ_t(y) ≈ cc_t + c_tᵀ y + ½ yᵀ C_t y, with y = [x; u] (ny = nx + nu).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QuadraticCostModel {

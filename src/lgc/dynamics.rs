@@ -1,6 +1,6 @@
 //! Time-varying linear-Gaussian dynamics p(x_{t+1} | x_t, u_t) = N(F_t y_t + f_t, W_t)
 //! fitted to samples by per-step regularised regression, optionally under a
-//! normal-inverse-Wishart prior, and the initial-state Gaussian (GPS-SPEC §a.1, a.2, a.4).
+//! normal-inverse-Wishart prior, and the initial-state Gaussian (docs/lgc.md §a.1, a.2, a.4).
 //!
 //! Owns the regression only; where the prior comes from (the GMM) lives in `gmm`.
 
@@ -94,7 +94,7 @@ pub(crate) fn symmetrised(mut m: DMatrix<f64>) -> DMatrix<f64> {
 /// `F = S_ba S_aa⁻¹`, `f = μ̂_b − F μ̂_a`, `W = S_bb − F S_aa Fᵀ`.
 /// With a prior: `Σ = [N Ŝ + Φ + N m/(N+m) (μ̂−μ0)(μ̂−μ0)ᵀ]/(N + n0)` replaces Ŝ.
 ///
-/// Regulariser \[Q, not in GPS-SPEC\]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
+/// Regulariser \[Q\]: GPS writes `sig_reg[:ny, :ny] = λ`, which adds
 /// λ to *every* entry of S_aa (λ·11ᵀ), not λI. Kept under a prior, where Φ already
 /// makes S_aa positive definite and the golden test needs GPS's form to agree to
 /// 1e-13; fixed to a true ridge λI without a prior, where λ·11ᵀ would leave S_aa

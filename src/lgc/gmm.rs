@@ -1,5 +1,5 @@
 //! The Gaussian mixture over transitions z = (x, u, x') and its EM
-//! (GPS-SPEC §a.3, GPS's `utility/gmm.py`).
+//! (docs/lgc.md §a.3, GPS's `utility/gmm.py`).
 //!
 //! Owns the mixture parameters, the random initialisation, EM and the
 //! mixture moments at query points. Knows nothing of buffers, steps or the

@@ -1,6 +1,6 @@
 //! The forward pass (joint state-action moments), the Laplace cost estimate,
 //! the KL between controllers, the KL-penalised LQR backward pass and the
-//! bracketed geometric η search (GPS-SPEC §c, §d).
+//! bracketed geometric η search (docs/lgc.md §c, §d).
 //!
 //! Owns the numerics of one trajectory update; it does not fit dynamics or
 //! costs and keeps no state between calls.
@@ -150,7 +150,7 @@ impl KlPenalty {
     }
 }
 
-/// The backward recursion of GPS-SPEC §d.2 on per-step costs supplied by `step_cost`
+/// The backward recursion of docs/lgc.md §d.2 on per-step costs supplied by `step_cost`
 /// (which writes C̃_t and c̃_t). Returns the first step whose Q_uu is not PD on failure.
 fn backward_core(
     dynamics: &LinearDynamics,
@@ -252,7 +252,7 @@ impl Default for EtaSearchConfig {
     }
 }
 
-/// The KL-penalised backward pass at η (GPS-SPEC §d.1–d.2): per step
+/// The KL-penalised backward pass at η (docs/lgc.md §d.1–d.2): per step
 /// `C̃ = C/η + M̄`, `c̃ = c/η + m̄` (max-entropy weight 0). On a non-PD Q_uu the whole
 /// pass restarts at `η_in + δ` with δ = del0, 2·del0, 4·del0, … .
 /// Returns the controller, the η actually used and the number of passes run.
@@ -315,7 +315,7 @@ pub struct EtaSearchOutcome {
     pub backward_passes: usize,
 }
 
-/// Dual descent on η (GPS-SPEC §d.3): from `eta`, with a bracket
+/// Dual descent on η (docs/lgc.md §d.3): from `eta`, with a bracket
 /// [min_eta, max_eta] reset on every call, run the backward pass, measure the
 /// KL under the new controller's own state distribution, and move η by a
 /// geometric bisection capped at one decade per step until |KL − ε| < 0.1 ε.

@@ -4,7 +4,8 @@
 //! linear-Gaussian dynamics fit with its GMM prior, the linear-Gaussian
 //! controller and the KL-constrained LQR update. It knows nothing of MuJoCo,
 //! LLMs, the runner or the UI: it takes a [`SampleSet`] and returns a
-//! controller. The algorithm follows `shared/GPS-SPEC.md`; each quirk \[Q\] of
+//! controller. The algorithm, as crto implements it, is described in `docs/lgc.md`,
+//! whose section labels (§a.1 … §f) the comments here cite; each quirk \[Q\] of
 //! GPS is either kept or fixed, and the doc comment at the point of use says
 //! which; the decisions are also listed here:
 //!

@@ -1,6 +1,6 @@
 //! One LGC iteration as one call: [`Lgc::iterate`] updates the GMM prior, fits
 //! the dynamics and the initial state, expands the cost, adapts the step size
-//! and runs the η search (GPS's `AlgorithmTrajOpt.iteration`, GPS-SPEC §0, §e).
+//! and runs the η search (GPS's `AlgorithmTrajOpt.iteration`, docs/lgc.md §0, §e).
 //!
 //! Owns the state carried between iterations (prior buffer and mixture, η,
 //! step multiplier, previous model and controller). The loop that calls it,
@@ -73,7 +73,7 @@ pub struct FittedModel {
 }
 
 impl FittedModel {
-    /// J(π | this model), the Laplace estimate of GPS-SPEC §c.
+    /// J(π | this model), the Laplace estimate of docs/lgc.md §c.
     pub fn estimate_cost(&self, controller: &LinearGaussianController) -> f64 {
         lqr::estimate_cost(controller, &self.dynamics, &self.initial_state, &self.cost)
     }

@@ -1,4 +1,4 @@
-//! The GMM dynamics prior (GPS-SPEC §a.3, GPS's `DynamicsPriorGMM`): a buffer
+//! The GMM dynamics prior (docs/lgc.md §a.3, GPS's `DynamicsPriorGMM`): a buffer
 //! of recent transitions, the mixture refitted to it after each batch, and the
 //! per-step normal-inverse-Wishart priors and initial-state prior read from it.
 //!

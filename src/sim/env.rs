@@ -1,6 +1,6 @@
 //! The Meta-World v1-style environment: reset, step, feedback.
 //!
-//! Semantics (METAWORLD.md section 1, DESIGN.md section 4):
+//! Semantics (docs/tasks.md, "Control and timing"):
 //! - action `u in [-1, 1]^4` (clipped): the hand's mocap target moves by
 //!   `0.01 * u[0..3]` (integrated, clipped to the hand bounds) with a fixed
 //!   downward-facing orientation; the fingers' position actuators get

@@ -1,7 +1,7 @@
 //! Task definitions: which scene parts a task reads, how it measures
 //! distance and success, and how its episodes are randomised.
 //!
-//! The three shipped tasks follow Meta-World v1 (`METAWORLD.md`); a custom
+//! The three shipped tasks follow Meta-World v1 (`docs/tasks.md`); a custom
 //! task names its own sites for any scene whose hand is welded to a mocap
 //! body. Adding a task is one constructor here and one registry line in
 //! [`TaskKind`].
@@ -93,7 +93,7 @@ impl TaskKind {
                 ..base
             },
             // v1 threshold and target on a window that slides freely (the v1
-            // geometry clamps it, see METAWORLD.md); closing is -x; v1's
+            // geometry clamps it, see docs/tasks.md); closing is -x; v1's
             // reward is not clipped at zero for this task.
             TaskKind::WindowClose => TaskSpec {
                 object_site: "handleCloseStart".into(),

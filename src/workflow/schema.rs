@@ -510,7 +510,7 @@ pub enum PriorKind {
     Gmm,
 }
 
-/// `[lqr]`: the LGC loop (GPS-SPEC.md).
+/// `[lqr]`: the LGC loop (docs/lgc.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LqrConfig {

@@ -1,9 +1,12 @@
 //! Shared helpers of the lgc integration tests: reading the golden `.npy`
-//! files and regenerating the golden problem of `golden/gps-lqr/PROBLEM.md`.
+//! files (stored gzip-compressed in `tests/data/gps-lqr/`) and regenerating
+//! the golden problem that `tests/data/gps-lqr/PROVENANCE.md` defines.
 #![allow(dead_code)]
 
 use std::fs::File;
 use std::io::BufReader;
+
+use flate2::read::GzDecoder;
 
 use crto::lgc::{
     ActionCost, CostSum, CostTerm, InitialState, LinearDynamics, LinearGaussianController,
@@ -11,7 +14,8 @@ use crto::lgc::{
 };
 use nalgebra::{DMatrix, DVector};
 
-pub const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/golden/gps-lqr");
+/// The golden vectors of GPS on the synthetic LQR problem, one `NAME.npy.gz` each.
+pub const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/gps-lqr");
 pub const NX: usize = 20;
 pub const NU: usize = 4;
 pub const HORIZON: usize = 200;
@@ -21,9 +25,10 @@ pub const SIGMA_W: f64 = 0.01;
 
 /// Shape and row-major data of a golden array.
 pub fn load(name: &str) -> (Vec<usize>, Vec<f64>) {
-    let path = format!("{GOLDEN}/{name}.npy");
+    let path = format!("{GOLDEN}/{name}.npy.gz");
     let file = File::open(&path).unwrap_or_else(|e| panic!("open {path}: {e}"));
-    let npy = npyz::NpyFile::new(BufReader::new(file)).expect("a valid .npy file");
+    let npy = npyz::NpyFile::new(GzDecoder::new(BufReader::new(file)))
+        .unwrap_or_else(|e| panic!("{path}: not a gzip-compressed .npy file: {e}"));
     let shape = npy.shape().iter().map(|&d| d as usize).collect();
     (shape, npy.into_vec::<f64>().expect("f64 data"))
 }
@@ -97,7 +102,7 @@ pub fn golden_cost(target: &DVector<f64>) -> CostSum {
     ])
 }
 
-/// SplitMix64 + Box-Muller normals of PROBLEM.md, row-major.
+/// SplitMix64 + Box-Muller normals of PROVENANCE.md, row-major.
 pub fn normals(key: u64, n: usize) -> Vec<f64> {
     let out = |j: u64| {
         let mut z = key.wrapping_add(j.wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -119,7 +124,7 @@ pub fn normals(key: u64, n: usize) -> Vec<f64> {
     v
 }
 
-/// First SplitMix64 output for key 0 (PROBLEM.md's start-up check).
+/// First SplitMix64 output for key 0 (PROVENANCE.md's start-up check).
 pub fn splitmix_first() -> u64 {
     let mut z = 0x9E37_79B9_7F4A_7C15u64;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
