@@ -19,7 +19,7 @@
 
       <body name="drawer_box" pos="0 0 0">
         <joint name="goal_slidey" type="slide" axis="0 1 0" range="-0.2 0" damping="1"/>
-        <!-- v1: mass 1000 on five geoms (5000 kg in all, METAWORLD.md D) -->
+        <!-- v1: mass 1000 on five geoms (5000 kg in all, docs/tasks.md D) -->
         <geom name="drawer_bottom" class="fixture" type="box" size="0.1 0.1 0.001" pos="0 0 0.005" mass="1000"/>
         <geom name="drawer_front" class="fixture" type="box" size="0.1 0.001 0.05" pos="0 -0.1 0.054" mass="1000"/>
         <geom name="drawer_back" class="fixture" type="box" size="0.1 0.001 0.05" pos="0 0.1 0.054" mass="1000"/>

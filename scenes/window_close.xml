@@ -1,6 +1,6 @@
 <!--
   crto: window-close (Meta-World v1 numbers, sawyer_window_horizontal.xml / sawyer_window_close.py),
-  but sliding freely: v1's frames overlap its wall rails and clamp the pane (METAWORLD.md).
+  but sliding freely: v1's frames overlap its wall rails and clamp the pane (docs/tasks.md).
   Fixture `window_frame` is a mocap body placed per episode at p in (0, 0.75, 0.15)..(0, 0.9, 0.15).
   The pane (joint window_slidex, axis +x, range [-0.22, 0], q = 0 = open at reset) slides in -x
   to close. The wall rails sit behind the pane (+y) and clear of it, and fixture geoms never

@@ -1,5 +1,5 @@
 //! Costs ℓ_t(x, u) with value, gradient and Hessian, and their quadratic
-//! expansion about the samples (GPS-SPEC §b).
+//! expansion about the samples (docs/lgc.md §b).
 //!
 //! Owns the cost terms (action, state target, the paper's distance cost),
 //! GPS's ramps, their sum, and the averaged model (cc, c, C) that the LQR

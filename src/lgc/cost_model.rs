@@ -1,4 +1,4 @@
-//! The quadratic model of a cost about the samples (GPS-SPEC §b.4), what
+//! The quadratic model of a cost about the samples (docs/lgc.md §b.4), what
 //! the LQR update optimises.
 
 use nalgebra::{DMatrix, DVector};
@@ -8,7 +8,7 @@ use super::cost::{Cost, StepCost};
 use super::dynamics::add_scaled;
 use super::sample::SampleSet;
 
-/// The quadratic cost model about the origin, averaged over samples (GPS-SPEC §b.4):
+/// The quadratic cost model about the origin, averaged over samples (docs/lgc.md §b.4):
 /// ℓ_t(y) ≈ cc_t + c_tᵀ y + ½ yᵀ C_t y, with y = [x; u] (ny = nx + nu).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QuadraticCostModel {

@@ -5,7 +5,7 @@
 //! controller, its initialisers (`init`) and the KL-constrained LQR update.
 //! It knows nothing of MuJoCo, LLMs, the runner or the UI (only the plain
 //! data of `crate::types`): it takes a [`SampleSet`] and returns a
-//! controller. The algorithm follows `shared/GPS-SPEC.md`; each quirk \[Q\] of
+//! controller. The algorithm follows `docs/lgc.md`; each quirk \[Q\] of
 //! GPS is either kept or fixed, and the doc comment at the point of use says
 //! which; the decisions are also listed here:
 //!

@@ -1,7 +1,7 @@
 //! Task definitions: which scene parts a task reads, how it measures
 //! distance and success, and how its episodes are randomised.
 //!
-//! The three shipped tasks follow Meta-World v1 (`METAWORLD.md`); a custom
+//! The three shipped tasks follow Meta-World v1 (`docs/tasks.md`); a custom
 //! task names its own sites for any scene whose hand is welded to a mocap
 //! body. A shipped task is one module in `sim/tasks/` (its name, scene,
 //! spec and expert route) and one line in the registry in

@@ -336,7 +336,7 @@ impl Default for CostConfig {
     }
 }
 
-/// `[lqr]`: the LGC loop (GPS-SPEC.md).
+/// `[lqr]`: the LGC loop (docs/lgc.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LqrConfig {

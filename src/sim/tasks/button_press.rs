@@ -1,5 +1,5 @@
 //! Button-press: push the button into the box along +y.
-//! The task's whole definition: its spec (Meta-World v1, `METAWORLD.md`)
+//! The task's whole definition: its spec (Meta-World v1, `docs/tasks.md`)
 //! and its scripted expert's route.
 
 use super::super::task::TaskSpec;

@@ -1,5 +1,5 @@
 //! Drawer-close: push the open drawer shut along +y.
-//! The task's whole definition: its spec (Meta-World v1, `METAWORLD.md`)
+//! The task's whole definition: its spec (Meta-World v1, `docs/tasks.md`)
 //! and its scripted expert's route.
 
 use super::super::expert::LEFT_FINGER_OFFSET_Y;

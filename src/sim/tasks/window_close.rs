@@ -1,5 +1,5 @@
 //! Window-close: slide the open window shut along -x.
-//! The task's whole definition: its spec (Meta-World v1, `METAWORLD.md`)
+//! The task's whole definition: its spec (Meta-World v1, `docs/tasks.md`)
 //! and its scripted expert's route.
 
 use super::super::expert::LEFT_FINGER_OFFSET_Y;
@@ -14,7 +14,7 @@ pub const SCENE: &str = "window_close.xml";
 /// The task's spec: the shared Meta-World parts in `base`, its own here.
 pub fn spec(base: TaskSpec) -> TaskSpec {
     // v1 threshold and target on a window that slides freely (the v1
-    // geometry clamps it, see METAWORLD.md); closing is -x; v1's
+    // geometry clamps it, see docs/tasks.md); closing is -x; v1's
     // reward is not clipped at zero for this task.
     TaskSpec {
         object_site: "handleCloseStart".into(),
