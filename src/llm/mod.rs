@@ -15,6 +15,7 @@ mod client;
 pub mod demos;
 mod error;
 mod exchange;
+pub mod feedback;
 pub mod parse;
 pub mod prompt;
 mod setup;
@@ -25,6 +26,7 @@ pub use error::LlmError;
 pub use exchange::{
     ExchangeRecord, LlmSession, ParseResult, StepOutcome, corrective_message, read_records,
 };
+pub use feedback::{FeedbackBackend, feedback_action};
 pub use parse::{ParseIssue, ParseOutcome, parse_reply};
 pub use prompt::{Conversation, Message, PromptSections, Role, TaskFacts, render_system};
 pub use setup::{backend, session, shipped_prompts};

@@ -244,6 +244,19 @@ pub fn feedback_message(feedback: &Feedback) -> String {
     )
 }
 
+/// The line that opens the demonstrations D_dem: they are `steps` user /
+/// assistant turns from another episode, and the live episode starts after
+/// them.
+pub fn demo_header(steps: usize) -> String {
+    format!(
+        "{DEMO_HEADER_START}{steps} steps are a demonstration from another episode of this task, \
+         with the actions taken; a new episode starts after them."
+    )
+}
+
+/// How [`demo_header`] begins.
+pub const DEMO_HEADER_START: &str = "Demonstration: the following ";
+
 /// An action in the reply format (eq. 5): `action = [a, b, c, d]`.
 pub fn action_message(action: &Action) -> String {
     format!("action = [{}]", list3(action))
@@ -269,12 +282,21 @@ pub struct Conversation {
 }
 
 impl Conversation {
+    /// The first demonstration turn starts with [`demo_header`], so the
+    /// demonstrations can be told from the live episode from the messages
+    /// alone (they always follow the system message, and the header says
+    /// how many steps they hold).
     pub fn new(system: String, demos: &[DemoStep], memory: Memory) -> Conversation {
         let demos = demos
             .iter()
-            .flat_map(|d| {
+            .enumerate()
+            .flat_map(|(i, d)| {
+                let state = d.user_message();
                 [
-                    Message::user(d.user_message()),
+                    Message::user(match i {
+                        0 => format!("{}\n{state}", demo_header(demos.len())),
+                        _ => state,
+                    }),
                     Message::assistant(action_message(&d.action)),
                 ]
             })

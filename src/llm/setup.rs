@@ -27,6 +27,7 @@ pub fn backend(llm: &LlmConfig, task: &TaskSpec) -> Result<Box<dyn ChatBackend>,
             let path = llm.replay.as_deref().ok_or(LlmError::ReplayMissing)?;
             Box::new(ReplayBackend::open(path)?)
         }
+        Provider::Feedback => Box::new(super::feedback::FeedbackBackend),
     })
 }
 

@@ -533,7 +533,7 @@ pub(crate) fn enum_values(key: &str) -> Option<&'static [&'static str]> {
         "method" => &["crto", "lgc", "lcct"],
         "task.kind" => &["button-press", "drawer-close", "window-close", "custom"],
         "task.goal_axis" => &["x", "y", "z", "all"],
-        "llm.provider" => &["openai", "scripted", "replay"],
+        "llm.provider" => &["openai", "scripted", "replay", "feedback"],
         "llm.constrain" => &["grammar", "json_schema", "none"],
         "cost.ramp" => &["constant", "linear", "quadratic", "final_only"],
         "cost.curvature" => &["exact", "non_negative"],

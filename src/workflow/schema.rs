@@ -309,6 +309,9 @@ pub enum Provider {
     Scripted,
     /// Answers from a previous run's `llm.jsonl` (`llm.replay`).
     Replay,
+    /// A non-privileged stand-in for a reasoning LLM: it reads only the
+    /// messages (`llm::FeedbackBackend`); no network.
+    Feedback,
 }
 
 /// How much history each LLM call sees: `"all"` or `"last:N"` (N >= 1):
