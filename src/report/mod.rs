@@ -8,6 +8,7 @@ pub mod figure;
 pub mod headless;
 pub mod plot;
 pub mod runs;
+pub mod stats;
 
 use std::path::PathBuf;
 
