@@ -116,3 +116,33 @@ fn check_accepts_the_feedback_provider_for_crto_and_lcct() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Method crto runs its LLM phase (H = 20) through the provider, then the
+/// optimiser.
+#[test]
+fn crto_runs_its_llm_phase_with_the_feedback_provider() {
+    let out = tempfile::tempdir().unwrap();
+    let result = crto()
+        .args(["run", "workflows/button-press-crto.toml", "--headless"])
+        .args([
+            "--set",
+            "llm.provider=feedback",
+            "--set",
+            "lqr.iterations=1",
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let dir = run_dir(out.path());
+    let llm = lines(&dir.join("llm.jsonl"));
+    assert_eq!(llm.len(), 20);
+    assert!(llm.iter().all(|r| r["provider"] == "feedback"));
+    let csv = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "a header and one iteration:\n{csv}");
+}
