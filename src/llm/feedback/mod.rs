@@ -31,7 +31,9 @@
 //!    re-fits (z, g) by Gauss-Newton on all live steps in which the object
 //!    has not moved (goalDist within [`STILL`] of its first value), from
 //!    the linear least-squares z of `d^2 = |h|^2 - 2 h . z + |z|^2` and
-//!    g = 0, with a weak prior g ~ 0. When the points span too little of
+//!    g = 0, with a weak prior g ~ 0. (k counts from the first visible
+//!    step; under a memory window that is past the settling, and g fits
+//!    near zero.) When the points span too little of
 //!    some direction (a memory window can drop the probes), it probes along
 //!    that direction instead.
 //! 3. *Reach.* It commands the target onto z, at most one unit per
@@ -42,6 +44,8 @@
 //!    components keep aiming at the object. If two pushes in a row do not
 //!    bring goalDist down by [`PROGRESS`], or the hand loses the object
 //!    (reachDist back above [`NEAR`]), it pushes the other way next time.
+//!    (The first guess is wrong when the drift did the travelling along
+//!    the axis; the turn costs two steps.)
 //!
 //! The gripper stays open (-1), as in the demonstrations. Deterministic:
 //! the same messages give the same reply.
@@ -53,7 +57,8 @@ use super::backend::{ChatBackend, ChatContext, ChatReply, Usage};
 use super::parse::{ParseOutcome, parse_reply};
 use super::prompt::{DEMO_HEADER_START, Message, Role, action_message};
 
-/// An action `[dx, dy, dz, grip]`, each in [-1, 1].
+/// An action `[dx, dy, dz, grip]`, each in [-1, 1] (the simulator's
+/// action type, named here so the provider needs nothing of `sim`).
 pub type Action = [f64; 4];
 
 /// reachDist (m) below which the hand counts as at the object.
