@@ -56,6 +56,9 @@ choice! {
         Scripted,
         /// Answers from a previous run's `llm.jsonl` (`llm.replay`).
         Replay,
+        /// A non-privileged stand-in for a reasoning LLM: it reads only the
+        /// messages (`llm::FeedbackBackend`); no network.
+        Feedback,
     }
 }
 

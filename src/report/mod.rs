@@ -10,6 +10,7 @@ pub mod headless;
 mod overlay;
 pub mod plot;
 pub mod runs;
+pub mod stats;
 
 use std::path::PathBuf;
 

@@ -83,6 +83,7 @@ pub fn backend(
             let path = llm.replay.as_deref().ok_or(LlmError::ReplayMissing)?;
             (Box::new(ReplayBackend::open(path)?), None)
         }
+        Provider::Feedback => (Box::new(crate::llm::FeedbackBackend), None),
     })
 }
 
