@@ -17,6 +17,7 @@ mod error;
 pub mod events;
 pub mod lgc_phase;
 pub mod llm_phase;
+pub mod metrics;
 pub mod optimizer;
 pub mod plan;
 pub mod record;
