@@ -139,6 +139,9 @@ fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
         sets: args.sets.clone(),
     };
     let wf = workflow::check(&args.file, &overrides, &MujocoInspector)?;
+    for warning in wf.warnings() {
+        eprintln!("warning: {warning}");
+    }
     let text = if args.print {
         wf.to_toml()
     } else {
@@ -200,6 +203,9 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         )));
     }
     let wf = workflow::check(&file, &overrides, &MujocoInspector)?;
+    for warning in wf.warnings() {
+        eprintln!("warning: {warning}");
+    }
     let options = RunOptions {
         out: args.out.clone(),
         resume: args.resume.clone(),

@@ -10,7 +10,7 @@
 //!   `types`, and each owns its config types and their defaults.
 //! - `workflow` composes the leaves' configs into the workflow file.
 //! - `runner` runs a workflow and writes the run directory; it alone joins
-//!   the leaves (the `scripted` expert as a chat backend, the LLM phase's
+//!   the leaves (the `oracle` expert as a chat backend, the LLM phase's
 //!   samples as the optimiser's prior).
 //! - `report`, `ui` and `sweep` read the events and the run directory;
 //!   `cli` parses the commands and calls them.

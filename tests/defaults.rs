@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crto::lgc::{AfterReplay, Curvature, InitKind, PriorKind, RampKind};
+use crto::lgc::{AfterReplay, Curvature, InitAround, InitKind, PriorKind, RampKind};
 use crto::llm::{Constrain, LlmConfig, Provider};
 use crto::types::{Choice, GoalAxis};
 use crto::workflow::{
@@ -97,6 +97,7 @@ fn enum_keys() -> Vec<(&'static str, Vec<String>)> {
         ("lqr.init", InitKind::spellings()),
         ("lqr.prior", PriorKind::spellings()),
         ("lqr.after_replay", AfterReplay::spellings()),
+        ("lqr.init_around", InitAround::spellings()),
     ]
 }
 

@@ -14,7 +14,7 @@ mod common;
 use common::crto;
 
 /// (workflow, extra `--set`s, sha256 of iterations.csv, sha256 of controller.json).
-const PINNED: [(&str, &[&str], &str, &str); 4] = [
+const PINNED: [(&str, &[&str], &str, &str); 5] = [
     (
         "button-press-lgc",
         &[],
@@ -35,9 +35,21 @@ const PINNED: [(&str, &[&str], &str, &str); 4] = [
     ),
     (
         "button-press-crto",
-        &["llm.provider=\"scripted\""],
+        // CRTO as it was before lqr.init_around: GPS's initial controller
+        // at the start, every row-0 rollout an exact replay.
+        &[
+            "llm.provider=\"scripted\"",
+            "lqr.init_around=\"start\"",
+            "lqr.prior_ratio=1.0",
+        ],
         "783373119cb05747e8fdadb480c00c029f8c3465c189982b63f3421436e0dac2",
         "800d553b4bafd295777d2ee9a954ea8c00cf204b6d2b35508804400f05dbda59",
+    ),
+    (
+        "button-press-crto",
+        &["llm.provider=\"scripted\""],
+        "b5ba2837eeeaf63eddc398b3ad1f37a1c246179fca274af4329c7889b3dd5e29",
+        "c4e1cbf4d8ebfadadcc0e22d45d3761ce3ae5b6c47a990e3af9606781ee36440",
     ),
 ];
 

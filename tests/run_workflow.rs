@@ -302,7 +302,7 @@ fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
     assert_eq!(llm.len(), 20);
     assert!(
         llm.iter()
-            .all(|r| r["provider"] == "scripted" && r["parse"]["result"] == "ok")
+            .all(|r| r["provider"] == "oracle" && r["parse"]["result"] == "ok")
     );
     let memory = read(&dir.join("memory.jsonl"));
     assert_eq!(

@@ -26,7 +26,7 @@ fn unknown_key_suggests_the_close_one() {
             error(j, &format!("{LGC}\n[lqr]\niteratons = 3\n")),
             "w.toml: lqr.iteratons: unknown key (did you mean `iterations`?); allowed keys in [lqr]: \
              iterations, samples, kl_step, min_step_mult, max_step_mult, init, init_var, prior, \
-             prior_ratio, after_replay, max_clusters, min_samples_per_cluster, max_samples, strength; rename or remove it"
+             init_around, prior_ratio, after_replay, llm_prior_weight, max_clusters, min_samples_per_cluster, max_samples, strength; rename or remove it"
         );
     });
 }
@@ -60,7 +60,7 @@ fn unknown_key_from_the_environment_names_the_variable() {
             error(j, LGC),
             "w.toml: lqr.iteratons (from environment variable CRTO_LQR__ITERATONS): unknown key \
              (did you mean `iterations`?); allowed keys in [lqr]: iterations, samples, kl_step, \
-             min_step_mult, max_step_mult, init, init_var, prior, prior_ratio, after_replay, max_clusters, \
+             min_step_mult, max_step_mult, init, init_var, prior, init_around, prior_ratio, after_replay, llm_prior_weight, max_clusters, \
              min_samples_per_cluster, max_samples, strength; rename or remove it"
         );
     });
@@ -466,7 +466,7 @@ fn other_ranges() {
             ),
             (
                 "lqr.prior_ratio=1.5",
-                "w.toml: lqr.prior_ratio (from --set lqr.prior_ratio=1.5): invalid value: expected a number in 0..=1, found 1.5; set lqr.prior_ratio to the share of initial rollouts that replay the LLM trajectory, from 0 to 1",
+                "w.toml: lqr.prior_ratio (from --set lqr.prior_ratio=1.5): invalid value: expected a number in 0..=1, found 1.5; set lqr.prior_ratio to the share of row 0's rollouts that replay the LLM's actions exactly, from 0 to 1",
             ),
             (
                 "cost.alpha=0",

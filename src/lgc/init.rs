@@ -47,6 +47,63 @@ choice! {
     }
 }
 
+choice! {
+    /// What CRTO's initial controller is built around (`lqr.init_around`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum InitAround {
+        /// The start state: `lqr.init` as it is (GPS's initialisers); the
+        /// LLM's actions reach the first samples only through the
+        /// `lqr.prior_ratio` share of exact replays.
+        Start,
+        /// The LLM phase's trajectory: [`along_trajectory`]. Every first
+        /// sample follows the LLM with exploration noise, and the first KL
+        /// step is taken relative to that controller.
+        #[default]
+        Llm,
+    }
+}
+
+/// `initial` carried along a reference trajectory of H steps (states
+/// `x_0..x_H`, actions `u_0..u_{H-1}`): for t < H the mean action is
+/// `u_t + K_t (x - x_t)`, the reference action plus `initial`'s gains on the
+/// deviation from the reference state; from H on it holds the end,
+/// `K_t (x - x_H)`. Gains and covariances stay `initial`'s, so the
+/// exploration is what `lqr.init_var` sets.
+pub fn along_trajectory(
+    initial: &LinearGaussianController,
+    states: &[DVector<f64>],
+    actions: &[DVector<f64>],
+) -> Result<LinearGaussianController, LgcError> {
+    let (nx, nu) = (initial.nx(), initial.nu());
+    let wrong = |what: &str| LgcError::Shape {
+        what: "reference trajectory for the initial controller",
+        expected: format!("H + 1 states of {nx} and H actions of {nu}, H >= 1"),
+        got: what.to_owned(),
+    };
+    if actions.is_empty() || states.len() != actions.len() + 1 {
+        return Err(wrong(&format!(
+            "{} states, {} actions",
+            states.len(),
+            actions.len()
+        )));
+    }
+    if states.iter().any(|x| x.len() != nx) || actions.iter().any(|u| u.len() != nu) {
+        return Err(wrong("entries of another size"));
+    }
+    let end = &states[actions.len()];
+    let zero = DVector::zeros(nu);
+    let mut controller = initial.clone();
+    for t in 0..controller.horizon() {
+        let (x_ref, u_ref) = match actions.get(t) {
+            Some(u) => (&states[t], u),
+            None => (end, &zero),
+        };
+        controller.bias[t] = u_ref - &controller.gain[t] * x_ref;
+    }
+    Ok(controller)
+}
+
 /// What the `lqr` initialiser guesses about the system.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HoldGuess {
@@ -121,6 +178,40 @@ mod tests {
             actuation: DMatrix::from_row_slice(2, 1, &[0.5, 0.0]),
             held: vec![0],
         }
+    }
+
+    #[test]
+    fn along_a_trajectory_the_mean_action_is_the_reference_then_holds_its_end() {
+        let x0 = DVector::from_vec(vec![0.3, -2.0]);
+        let hold = initial_controller(InitKind::Lqr, 6, 0.5, &x0, &guess()).unwrap();
+        let states: Vec<DVector<f64>> = [0.3, 0.8, 1.0]
+            .iter()
+            .map(|&p| DVector::from_vec(vec![p, -2.0]))
+            .collect();
+        let actions = vec![DVector::from_vec(vec![1.0]), DVector::from_vec(vec![0.4])];
+        let c = along_trajectory(&hold, &states, &actions).unwrap();
+        let zero = DVector::zeros(1);
+        // On the reference, the reference action; off it, the initial
+        // gains pull back toward it.
+        for t in 0..2 {
+            let u = c.act(t, &states[t], &zero);
+            assert!((u[0] - actions[t][0]).abs() < 1e-12, "t {t}: {u}");
+            let off = DVector::from_vec(vec![states[t][0] + 0.1, -2.0]);
+            let pulled = c.act(t, &off, &zero)[0] - actions[t][0];
+            assert!(pulled < 0.0, "t {t}: {pulled}");
+        }
+        // From H on it is at rest at the end state, and pulls toward it
+        // (but at the last step, where GPS's guessed dynamics end and the
+        // gains are zero).
+        for t in 2..6 {
+            assert!(c.act(t, &states[2], &zero)[0].abs() < 1e-12);
+        }
+        for t in 2..5 {
+            assert!(c.act(t, &x0, &zero)[0] > 0.0, "t {t}");
+        }
+        assert_eq!(c.gain, hold.gain);
+        assert_eq!(c.covar, hold.covar);
+        assert!(along_trajectory(&hold, &states[..2], &actions).is_err());
     }
 
     #[test]

@@ -58,7 +58,9 @@ pub use cost::{
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
 pub use gmm::Gmm;
-pub use init::{AfterReplay, HoldGuess, InitKind, initial_controller};
+pub use init::{
+    AfterReplay, HoldGuess, InitAround, InitKind, along_trajectory, initial_controller,
+};
 pub use lqr::{EtaSearchConfig, EtaSearchOutcome, JointMoments};
 pub use optimizer::{FittedModel, IterationReport, IterationTimings, Lgc, LgcConfig, PriorKind};
 pub use prior::{GmmPrior, GmmPriorConfig, Transition};

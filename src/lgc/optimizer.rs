@@ -228,6 +228,39 @@ impl Lgc {
         self.prior.add_transitions(transitions)
     }
 
+    /// Keeps `weight` copies of loose transitions in the GMM prior's data
+    /// for the whole run ([`GmmPrior::pin_transitions`]).
+    pub fn pin_prior_transitions(
+        &mut self,
+        transitions: &[Transition],
+        weight: usize,
+    ) -> Result<(), LgcError> {
+        for (x, u, _) in transitions {
+            self.check_dims(x.len(), u.len())?;
+        }
+        self.prior.pin_transitions(transitions, weight)
+    }
+
+    /// Replaces the controller the first samples are drawn from; only
+    /// before the first iteration, and with the same shape.
+    pub fn start_from(&mut self, controller: LinearGaussianController) -> Result<(), LgcError> {
+        let shape = |c: &LinearGaussianController| (c.horizon(), c.nx(), c.nu());
+        if self.iteration != 0 {
+            return Err(LgcError::State(
+                "the initial controller can only be replaced before the first iteration".into(),
+            ));
+        }
+        if shape(&controller) != shape(&self.controller) {
+            return Err(LgcError::Shape {
+                what: "initial controller",
+                expected: format!("{:?}", shape(&self.controller)),
+                got: format!("{:?}", shape(&controller)),
+            });
+        }
+        self.controller = controller;
+        Ok(())
+    }
+
     fn check_dims(&self, nx: usize, nu: usize) -> Result<(), LgcError> {
         let c = &self.controller;
         if (nx, nu) != (c.nx(), c.nu()) {

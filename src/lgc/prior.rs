@@ -61,6 +61,10 @@ pub struct GmmPrior {
     config: GmmPriorConfig,
     buffer: VecDeque<PriorBatch>,
     gmm: Option<Gmm>,
+    /// Transitions kept for the whole run (never evicted), already repeated
+    /// by their weight.
+    #[serde(default)]
+    pinned: Option<PriorBatch>,
     /// random (re)initialisations so far; seeds the next one with `config.seed`
     initialisations: u64,
 }
@@ -71,6 +75,7 @@ impl GmmPrior {
             config,
             buffer: VecDeque::new(),
             gmm: None,
+            pinned: None,
             initialisations: 0,
         }
     }
@@ -81,7 +86,45 @@ impl GmmPrior {
 
     /// Total transition points in the buffer.
     pub fn points(&self) -> usize {
-        self.buffer.iter().map(|b| b.points.ncols()).sum()
+        self.batches().map(|b| b.points.ncols()).sum()
+    }
+
+    /// The buffer's batches and the pinned one.
+    fn batches(&self) -> impl Iterator<Item = &PriorBatch> {
+        self.buffer.iter().chain(&self.pinned)
+    }
+
+    /// Keeps `weight` copies of loose transitions in the mixture's data for
+    /// the whole run, beside the buffer (which evicts its oldest batches):
+    /// each copy counts as much as a sampled transition, so `weight` sets
+    /// how much the fit leans on them. Replaces any earlier pinned set.
+    pub fn pin_transitions(
+        &mut self,
+        transitions: &[Transition],
+        weight: usize,
+    ) -> Result<(), LgcError> {
+        let Some(batch) = transition_batch(transitions)? else {
+            return Ok(());
+        };
+        if let Some(first) = self.buffer.front()
+            && first.points.nrows() != batch.points.nrows()
+        {
+            return Err(LgcError::Shape {
+                what: "GMM prior points (2·nx + nu)",
+                expected: first.points.nrows().to_string(),
+                got: batch.points.nrows().to_string(),
+            });
+        }
+        let n = batch.points.ncols();
+        let mut points = DMatrix::zeros(batch.points.nrows(), n * weight);
+        for copy in 0..weight {
+            points.columns_mut(copy * n, n).copy_from(&batch.points);
+        }
+        self.pinned = (weight > 0).then_some(PriorBatch {
+            points,
+            initial_state: None,
+        });
+        Ok(())
     }
 
     fn push(&mut self, batch: PriorBatch) -> Result<(), LgcError> {
@@ -128,34 +171,10 @@ impl GmmPrior {
 
     /// Adds loose transitions (x, u, x') that are not a full trajectory, as one buffer entry.
     pub fn add_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError> {
-        let Some((x, u, _)) = transitions.first() else {
-            return Ok(());
-        };
-        if transitions
-            .iter()
-            .any(|(a, b, c)| a.len() != x.len() || b.len() != u.len() || c.len() != x.len())
-        {
-            return Err(LgcError::Shape {
-                what: "GMM prior transitions",
-                expected: format!("x and x' of {}, u of {}", x.len(), u.len()),
-                got: "transitions of varying size".into(),
-            });
+        match transition_batch(transitions)? {
+            Some(batch) => self.push(batch),
+            None => Ok(()),
         }
-        let (nx, nu) = (x.len(), u.len());
-        let points = DMatrix::from_fn(2 * nx + nu, transitions.len(), |j, i| {
-            let (x, u, xn) = &transitions[i];
-            if j < nx {
-                x[j]
-            } else if j < nx + nu {
-                u[j - nx]
-            } else {
-                xn[j - nx - nu]
-            }
-        });
-        self.push(PriorBatch {
-            points,
-            initial_state: None,
-        })
     }
 
     /// Refits the mixture to the buffer: `K = max(2, min(max_clusters, ⌊n / min_samples_per_cluster⌋))`,
@@ -165,10 +184,10 @@ impl GmmPrior {
         if total == 0 {
             return Ok(0);
         }
-        let dim = self.buffer[0].points.nrows();
+        let dim = self.batches().next().expect("points > 0").points.nrows();
         let mut z = DMatrix::zeros(dim, total);
         let mut col = 0;
-        for b in &self.buffer {
+        for b in self.batches() {
             z.columns_mut(col, b.points.ncols()).copy_from(&b.points);
             col += b.points.ncols();
         }
@@ -257,6 +276,38 @@ impl GmmPrior {
     }
 }
 
+/// Loose transitions as one batch of points (`None` for none).
+fn transition_batch(transitions: &[Transition]) -> Result<Option<PriorBatch>, LgcError> {
+    let Some((x, u, _)) = transitions.first() else {
+        return Ok(None);
+    };
+    if transitions
+        .iter()
+        .any(|(a, b, c)| a.len() != x.len() || b.len() != u.len() || c.len() != x.len())
+    {
+        return Err(LgcError::Shape {
+            what: "GMM prior transitions",
+            expected: format!("x and x' of {}, u of {}", x.len(), u.len()),
+            got: "transitions of varying size".into(),
+        });
+    }
+    let (nx, nu) = (x.len(), u.len());
+    let points = DMatrix::from_fn(2 * nx + nu, transitions.len(), |j, i| {
+        let (x, u, xn) = &transitions[i];
+        if j < nx {
+            x[j]
+        } else if j < nx + nu {
+            u[j - nx]
+        } else {
+            xn[j - nx - nu]
+        }
+    });
+    Ok(Some(PriorBatch {
+        points,
+        initial_state: None,
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -280,6 +331,39 @@ mod tests {
                 .is_err()
         );
         assert_eq!(prior.points(), 3);
+    }
+
+    #[test]
+    fn pinned_transitions_count_their_weight_and_outlive_eviction() {
+        let mut prior = GmmPrior::new(GmmPriorConfig {
+            max_samples: 2,
+            ..GmmPriorConfig::default()
+        });
+        let v = |k: f64| DVector::from_element(1, k);
+        let llm = [(v(7.0), v(7.0), v(7.0)), (v(8.0), v(8.0), v(8.0))];
+        prior.pin_transitions(&llm, 3).unwrap();
+        assert_eq!(prior.points(), 6);
+        for k in 0..5 {
+            prior
+                .add_transitions(&[(v(k as f64), v(0.0), v(0.0))])
+                .unwrap();
+        }
+        // Two buffer entries of one point, plus 3 copies of 2 pinned ones.
+        assert_eq!(prior.points(), 2 + 6);
+        let pinned = prior.pinned.as_ref().unwrap();
+        assert_eq!(
+            pinned.points.row(0).iter().copied().collect::<Vec<_>>(),
+            [7.0, 8.0, 7.0, 8.0, 7.0, 8.0]
+        );
+        // Weight 0 unpins; a wrong size is refused.
+        prior.pin_transitions(&llm, 0).unwrap();
+        assert_eq!(prior.points(), 2);
+        let wide = DVector::from_element(2, 0.0);
+        assert!(
+            prior
+                .pin_transitions(&[(wide.clone(), wide.clone(), wide)], 1)
+                .is_err()
+        );
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Where replies come from: one trait, messages in and a reply out. Two
 //! providers live here: `openai`, the HTTP client ([`super::OpenAiClient`]),
 //! and `replay`, which answers from an earlier run's `llm.jsonl`. Others
-//! (the runner's `scripted` expert) implement the same trait outside `llm`.
+//! (the runner's `oracle` expert) implement the same trait outside `llm`.
 
 use std::path::{Path, PathBuf};
 

@@ -52,7 +52,12 @@ choice! {
         /// Any OpenAI-compatible `/chat/completions` endpoint.
         #[default]
         Openai,
-        /// The task's scripted expert; no network.
+        /// An oracle, not an LLM: the task's scripted expert, which steers
+        /// with privileged simulator positions (TCP, object, goal) that no
+        /// LLM is told; no network. A bound for what a perfect reasoner
+        /// could give CRTO, never evidence about LLMs.
+        Oracle,
+        /// The old name of `oracle`; accepted with a warning.
         Scripted,
         /// Answers from a previous run's `llm.jsonl` (`llm.replay`).
         Replay,

@@ -47,7 +47,7 @@ pub enum LlmError {
     BadResponse { endpoint: String, reason: String },
     #[error("cannot start the HTTP client: {0}")]
     ClientSetup(String),
-    #[error("llm.provider = \"scripted\" needs a shipped task's expert; task {task} has none")]
+    #[error("llm.provider = \"oracle\" needs a shipped task's expert; task {task} has none")]
     NoExpert { task: String },
     #[error("llm.provider = \"replay\" needs llm.replay, the llm.jsonl of an earlier run")]
     ReplayMissing,

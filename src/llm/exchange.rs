@@ -43,7 +43,7 @@ pub struct ExchangeRecord {
     pub step: usize,
     /// 0, then 1..=repairs.
     pub attempt: u32,
-    /// The provider that answered (`openai`, `scripted`, `replay`, ...).
+    /// The provider that answered (`openai`, `oracle`, `feedback`, `replay`).
     pub provider: String,
     /// sha256 (hex) of the request's messages as JSON.
     pub request_digest: String,

@@ -9,7 +9,7 @@
 //! A leaf: it knows only the plain data of [`crate::types`] (`Feedback`,
 //! `Action`, `GoalAxis`); nothing of the simulator, the workflow file, the
 //! optimiser, the runner or the UI. The runner chooses the backend (its
-//! `scripted` expert included) and hands it in with the task's facts.
+//! `oracle` expert included) and hands it in with the task's facts.
 //! Transport is async (reqwest + tokio) behind a blocking facade, so the
 //! synchronous runner calls it directly.
 

@@ -26,13 +26,24 @@ pub fn short_model(model: &str) -> &str {
     last.strip_suffix(".gguf").unwrap_or(last)
 }
 
+/// A provider as a legend names it: the oracle says what it knows.
+pub fn provider_label(provider: &str) -> String {
+    match provider {
+        "oracle" | "scripted" => ORACLE_LABEL.to_owned(),
+        other => other.to_owned(),
+    }
+}
+
+/// The oracle provider in legends and tables.
+pub const ORACLE_LABEL: &str = "oracle (privileged positions)";
+
 /// The legend labels of several runs, one per run, in order.
 ///
 /// With `keys` (`--label`), each key's value ("model=smollm2-135m-instruct
 /// seed=2", the last part of each key); a run without an LLM phase (LGC)
 /// shows its method in place of its `llm.*` keys. Without keys: the method
 /// where the runs' methods differ; the LLM, which is the model of an
-/// `openai` provider and else the provider's name (`scripted`, `replay`:
+/// `openai` provider and else the provider's name (`oracle`, `replay`:
 /// they use no model), or for a run without an LLM phase its method; and
 /// `seed=N` where the runs' seeds differ. Labels that still coincide get
 /// their run directory's name added.
@@ -63,7 +74,7 @@ pub fn run_labels(runs: &[RunData], keys: &[String]) -> Vec<String> {
                     let provider = run.key("llm.provider").unwrap_or_else(|| UNSET.to_owned());
                     match (provider.as_str(), run.key("llm.model")) {
                         ("openai", Some(model)) => push(short_model(&model).to_owned()),
-                        _ => push(provider),
+                        _ => push(provider_label(&provider)),
                     }
                 } else {
                     push(run.method.clone());
@@ -286,7 +297,7 @@ mod tests {
 
     const OPENAI: &str = "provider = \"openai\"\nmodel = \"models/Qwen2.5-7B-Instruct.gguf\"";
     const SMOL: &str = "provider = \"openai\"\nmodel = \"smollm2-135m-instruct\"";
-    const SCRIPTED: &str = "provider = \"scripted\"\nmodel = \"smollm2-135m-instruct\"";
+    const ORACLE: &str = "provider = \"oracle\"\nmodel = \"smollm2-135m-instruct\"";
 
     #[test]
     fn default_labels_name_the_llm_and_what_differs() {
@@ -294,11 +305,11 @@ mod tests {
         let runs = [
             run("a", "lcct", 1, OPENAI),
             run("b", "lcct", 1, SMOL),
-            run("c", "lcct", 1, SCRIPTED),
+            run("c", "lcct", 1, ORACLE),
         ];
         assert_eq!(
             run_labels(&runs, &[]),
-            ["Qwen2.5-7B-Instruct", "smollm2-135m-instruct", "scripted"]
+            ["Qwen2.5-7B-Instruct", "smollm2-135m-instruct", ORACLE_LABEL]
         );
         // Methods and seeds that differ are named; LGC is its method.
         let runs = [

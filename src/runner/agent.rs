@@ -1,6 +1,6 @@
 //! The LLM phase's agent: the workflow's provider behind `llm`'s text
 //! protocol. This is where `llm.provider` is switched on, where the
-//! `scripted` provider lives (the task's expert answering through the same
+//! `oracle` provider lives (the task's expert answering through the same
 //! protocol, no network) and where the task's facts for the prompts come
 //! from `sim`'s task spec; `llm` itself knows neither.
 
@@ -29,10 +29,10 @@ pub trait StepAgent {
 }
 
 /// The feedback of the step being asked about, which the runner sets
-/// before each step and the `scripted` backend reads.
+/// before each step and the `oracle` backend reads.
 pub type StepFeedback = Arc<Mutex<Option<Feedback>>>;
 
-/// The `scripted` provider: the expert's action for the step's feedback,
+/// The `oracle` provider: the expert's action for the step's feedback,
 /// formatted as `action = [..]`.
 #[derive(Debug, Clone)]
 pub struct ScriptedBackend {
@@ -42,7 +42,7 @@ pub struct ScriptedBackend {
 
 impl ChatBackend for ScriptedBackend {
     fn name(&self) -> &'static str {
-        "scripted"
+        "oracle"
     }
     fn complete(
         &mut self,
@@ -51,7 +51,7 @@ impl ChatBackend for ScriptedBackend {
     ) -> Result<ChatReply, LlmError> {
         let step = *self.feedback.lock().unwrap_or_else(|e| e.into_inner());
         let feedback =
-            step.expect("the runner sets the step's feedback before asking the scripted backend");
+            step.expect("the runner sets the step's feedback before asking the oracle backend");
         Ok(ChatReply {
             text: prompt::action_message(&expert_action(self.task, &feedback)),
             usage: Usage::default(),
@@ -60,7 +60,7 @@ impl ChatBackend for ScriptedBackend {
 }
 
 /// The backend `llm.provider` names, and the slot its step feedback goes
-/// in when it needs one. `scripted` needs a shipped task (its expert);
+/// in when it needs one. `oracle` needs a shipped task (its expert);
 /// `replay` needs `llm.replay`.
 pub fn backend(
     llm: &LlmConfig,
@@ -68,7 +68,7 @@ pub fn backend(
 ) -> Result<(Box<dyn ChatBackend>, Option<StepFeedback>), LlmError> {
     Ok(match llm.provider {
         Provider::Openai => (Box::new(OpenAiClient::from_llm(llm)?), None),
-        Provider::Scripted => {
+        Provider::Oracle | Provider::Scripted => {
             let kind = task.kind.ok_or_else(|| LlmError::NoExpert {
                 task: task.name.clone(),
             })?;
@@ -170,16 +170,16 @@ mod tests {
     use crate::types::GoalAxis;
 
     #[test]
-    fn scripted_session_drives_the_real_env_with_demos_in_the_prompt() {
+    fn oracle_session_drives_the_real_env_with_demos_in_the_prompt() {
         for kind in TaskKind::ALL {
             let llm = LlmConfig {
-                provider: Provider::Scripted,
+                provider: Provider::Oracle,
                 steps: 5,
                 ..LlmConfig::default()
             };
             let prompts = shipped_prompts(Path::new("prompts"), kind.name());
             let mut agent = llm_agent(&llm, &prompts, &kind.spec()).unwrap();
-            assert_eq!(agent.session.backend_name(), "scripted");
+            assert_eq!(agent.session.backend_name(), "oracle");
             let model = Model::from_xml(Path::new("scenes").join(kind.scene_file())).unwrap();
             let mut env = Env::new(Arc::new(model), kind.spec()).unwrap();
             let mut feedback = env.reset(1);
@@ -244,13 +244,13 @@ mod tests {
             ..spec
         };
         let llm = LlmConfig {
-            provider: Provider::Scripted,
+            provider: Provider::Oracle,
             ..LlmConfig::default()
         };
         let err = backend(&llm, &custom).err().unwrap().to_string();
         assert_eq!(
             err,
-            "llm.provider = \"scripted\" needs a shipped task's expert; task my-task has none"
+            "llm.provider = \"oracle\" needs a shipped task's expert; task my-task has none"
         );
         let mut prompts = shipped_prompts(Path::new("prompts"), "button-press");
         prompts.demos = None;

@@ -1,13 +1,18 @@
-//! CRTO's glue between the phases: the LLM phase's actions replayed at
-//! the start of a share of the first iteration's rollouts (the replay
-//! prefix), and its transitions for the optimiser's dynamics prior.
+//! CRTO's glue between the phases: what the LLM phase's trajectory gives
+//! the LQR loop ([`seed_optimizer`]): its transitions for the optimiser's
+//! dynamics prior, the initial controller built around it
+//! (`lqr.init_around`), and its actions replayed exactly at the start of a
+//! share of row 0's rollouts (the replay prefix, `lqr.prior_ratio`).
 
 use nalgebra::DVector;
 
+use super::error::RunError;
 use super::optimizer::LgcPolicy;
+use super::optimizer::TrajectoryOptimizer;
 use super::rollout::{ACTION_DIM, Policy, Rollout, STATE_DIM, State, state_of};
-use crate::lgc::{AfterReplay, LinearGaussianController};
+use crate::lgc::{AfterReplay, InitAround, LinearGaussianController, along_trajectory};
 use crate::types::Action;
+use crate::workflow::LqrConfig;
 
 /// What CRTO's first iteration takes from the LLM phase.
 #[derive(Debug, Clone)]
@@ -21,15 +26,26 @@ pub struct LlmPrefix {
 }
 
 impl LlmPrefix {
-    pub fn new(rollout: &Rollout, replays: usize, after: AfterReplay) -> LlmPrefix {
+    /// `after` applies to a controller that holds the start; one built
+    /// around the LLM's trajectory already holds its end (no offset).
+    pub fn new(
+        rollout: &Rollout,
+        replays: usize,
+        around: InitAround,
+        after: AfterReplay,
+    ) -> LlmPrefix {
         let start = state_of(&rollout.feedback[0]);
         let end = state_of(rollout.last());
         LlmPrefix {
             actions: rollout.actions.clone(),
             replays,
-            offset: match after {
-                AfterReplay::HoldEnd => std::array::from_fn(|i| end[i] - start[i]),
-                AfterReplay::HoldStart => [0.0; STATE_DIM],
+            offset: match (around, after) {
+                (InitAround::Start, AfterReplay::HoldEnd) => {
+                    std::array::from_fn(|i| end[i] - start[i])
+                }
+                (InitAround::Start, AfterReplay::HoldStart) | (InitAround::Llm, _) => {
+                    [0.0; STATE_DIM]
+                }
             },
         }
     }
@@ -60,6 +76,44 @@ impl Policy for ReplayThen<'_> {
             }
         }
     }
+}
+
+/// Hands the LLM phase's `rollout` to the optimiser before its first
+/// update, as `lqr` says: its transitions to the dynamics prior (once, or
+/// pinned with `llm_prior_weight`), the initial controller carried along
+/// its trajectory (`init_around = "llm"`), and the replay prefix for row 0.
+pub fn seed_optimizer<O: TrajectoryOptimizer>(
+    optimizer: &mut O,
+    rollout: &Rollout,
+    lqr: &LqrConfig,
+    samples: usize,
+) -> Result<LlmPrefix, RunError> {
+    let llm = transitions(rollout);
+    match lqr.llm_prior_weight {
+        0 => optimizer.add_prior_transitions(&llm)?,
+        weight => optimizer.pin_prior_transitions(&llm, weight)?,
+    }
+    if lqr.init_around == InitAround::Llm && !rollout.actions.is_empty() {
+        let states: Vec<DVector<f64>> = rollout
+            .feedback
+            .iter()
+            .map(|f| DVector::from_column_slice(&state_of(f)))
+            .collect();
+        let actions: Vec<DVector<f64>> = rollout
+            .actions
+            .iter()
+            .map(|u| DVector::from_column_slice(u))
+            .collect();
+        let along = along_trajectory(optimizer.controller(), &states, &actions)?;
+        optimizer.start_from(along)?;
+    }
+    let replays = (lqr.prior_ratio * samples as f64).round() as usize;
+    Ok(LlmPrefix::new(
+        rollout,
+        replays,
+        lqr.init_around,
+        lqr.after_replay,
+    ))
 }
 
 /// The LLM phase's transitions as (x, u, x') for the dynamics prior.
@@ -142,7 +196,7 @@ mod tests {
             (AfterReplay::HoldEnd, [0.0, 0.0, 0.0, 0.0]),
             (AfterReplay::HoldStart, [-0.05, -0.1, 0.05, 0.0]),
         ] {
-            let prefix = LlmPrefix::new(&llm, 5, after);
+            let prefix = LlmPrefix::new(&llm, 5, InitAround::Start, after);
             let policy = ReplayThen {
                 prefix: &prefix,
                 controller: &controller,

@@ -42,6 +42,18 @@ pub trait TrajectoryOptimizer: Clone + Serialize + DeserializeOwned {
     /// optimiser's dynamics prior.
     fn add_prior_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError>;
 
+    /// Keeps `weight` copies of transitions from outside the loop in the
+    /// dynamics prior for the whole run (`lqr.llm_prior_weight`).
+    fn pin_prior_transitions(
+        &mut self,
+        transitions: &[Transition],
+        weight: usize,
+    ) -> Result<(), LgcError>;
+
+    /// Replaces the controller the first samples are drawn from; only
+    /// before the first update (`lqr.init_around = "llm"`).
+    fn start_from(&mut self, controller: LinearGaussianController) -> Result<(), LgcError>;
+
     /// Fits the model to `samples` and improves the controller. On error
     /// the optimiser is left as it was.
     fn update(&mut self, samples: &SampleSet) -> Result<Update, LgcError>;
@@ -57,6 +69,18 @@ impl TrajectoryOptimizer for Lgc {
 
     fn add_prior_transitions(&mut self, transitions: &[Transition]) -> Result<(), LgcError> {
         Lgc::add_prior_transitions(self, transitions)
+    }
+
+    fn pin_prior_transitions(
+        &mut self,
+        transitions: &[Transition],
+        weight: usize,
+    ) -> Result<(), LgcError> {
+        Lgc::pin_prior_transitions(self, transitions, weight)
+    }
+
+    fn start_from(&mut self, controller: LinearGaussianController) -> Result<(), LgcError> {
+        Lgc::start_from(self, controller)
     }
 
     fn update(&mut self, samples: &SampleSet) -> Result<Update, LgcError> {

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use super::agent::{LlmAgent, llm_agent};
 use super::artifacts::{RunDir, SUMMARY_FILE};
 use super::control::Control;
-use super::crto::{LlmPrefix, transitions};
+use super::crto::seed_optimizer;
 use super::emitter::Emitter;
 use super::error::{RunError, RunFailure};
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
@@ -210,9 +210,12 @@ impl Phases<'_> {
                     evaluation: batch_stats(std::slice::from_ref(&rollout)),
                 });
             }
-            optimizer.add_prior_transitions(&transitions(&rollout))?;
-            let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
-            config.llm_prefix = Some(LlmPrefix::new(&rollout, replays, wf.lqr.after_replay));
+            config.llm_prefix = Some(seed_optimizer(
+                &mut optimizer,
+                &rollout,
+                &wf.lqr,
+                wf.lqr.samples,
+            )?);
         }
         let first = self.resumed_after.unwrap_or(0) + 1;
         run_loop(

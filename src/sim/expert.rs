@@ -2,7 +2,7 @@
 //! Meta-World's scripted policies. Each maps the step's feedback (TCP,
 //! object and goal positions) to an action; it is both a test oracle (it
 //! reaches success well inside the 200-step horizon on every seed) and the
-//! `scripted` LLM provider.
+//! `oracle` LLM provider (it reads privileged positions: an oracle, not an LLM).
 //!
 //! Every policy is proportional control on a waypoint chosen by the phase
 //! the positions imply (no memory): `u[0..3] = clip(GAIN * (waypoint - tcp))`

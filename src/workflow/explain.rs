@@ -10,7 +10,7 @@ use super::error::{Location, WorkflowError};
 use super::load::{ENV_SOURCE, FileLayer, SET_SOURCE};
 use super::origin::{Entry, Origin, Origins};
 use super::schema::{Method, TaskKind, Workflow};
-use crate::lgc::{AfterReplay, Curvature, InitKind, PriorKind, RampKind};
+use crate::lgc::{AfterReplay, Curvature, InitAround, InitKind, PriorKind, RampKind};
 use crate::llm::{self, Constrain, Memory};
 use crate::types::{Choice, GoalAxis};
 
@@ -253,6 +253,7 @@ pub(crate) fn enum_values(key: &str) -> Option<Vec<String>> {
         "lqr.init" => InitKind::spellings(),
         "lqr.prior" => PriorKind::spellings(),
         "lqr.after_replay" => AfterReplay::spellings(),
+        "lqr.init_around" => InitAround::spellings(),
         _ => return None,
     })
 }

@@ -21,7 +21,7 @@ mod origin;
 mod schema;
 mod validate;
 
-pub use crate::lgc::{AfterReplay, Curvature, InitKind, PriorKind, RampKind};
+pub use crate::lgc::{AfterReplay, Curvature, InitAround, InitKind, PriorKind, RampKind};
 pub use crate::llm::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
 pub use crate::types::GoalAxis;
 pub use error::{Location, WorkflowError};

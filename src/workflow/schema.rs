@@ -17,7 +17,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::origin::Origins;
 use crate::lgc::{
-    AfterReplay, Curvature, GmmPriorConfig, InitKind, LgcConfig, PriorKind, RampKind,
+    AfterReplay, Curvature, GmmPriorConfig, InitAround, InitKind, LgcConfig, PriorKind, RampKind,
 };
 use crate::llm::{LlmConfig, PromptsConfig};
 use crate::sim;
@@ -59,6 +59,20 @@ fn default_seed() -> u64 {
 }
 
 impl Workflow {
+    /// What is accepted but deserves a word: an old name.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut warnings = Vec::new();
+        if self.llm.provider == crate::llm::Provider::Scripted {
+            warnings.push(
+                "llm.provider = \"scripted\" is the old name of \"oracle\": the task's scripted \
+                 expert, which reads privileged simulator positions (TCP, object, goal) that no \
+                 LLM is told; write provider = \"oracle\" (results are the same)"
+                    .to_string(),
+            );
+        }
+        warnings
+    }
+
     /// The fully resolved workflow as TOML (for `crto check --print` and the
     /// run directory's `workflow.toml`). Loading the text again gives back an
     /// equal `Workflow`: paths are absolute and `extends` is dropped.
@@ -352,10 +366,19 @@ pub struct LqrConfig {
     /// Variance of the initial controller, > 0.
     pub init_var: f64,
     pub prior: PriorKind,
-    /// Share of the initial rollouts that replay the LLM trajectory, 0..=1.
+    /// CRTO: what the initial controller is built around, the start state
+    /// or the LLM phase's trajectory.
+    pub init_around: InitAround,
+    /// CRTO: share of row 0's rollouts that replay the LLM's actions
+    /// exactly (no exploration noise) for its H steps, 0..=1.
     pub prior_ratio: f64,
-    /// What the replayed rollouts do after the LLM's steps.
+    /// CRTO: what the exactly replayed rollouts do after the LLM's steps
+    /// when the initial controller holds the start (`init_around = "start"`).
     pub after_replay: AfterReplay,
+    /// CRTO: copies of the LLM phase's transitions kept in the GMM prior's
+    /// data for the whole run; 0: they enter once, as one batch of the
+    /// buffer, and leave it like any batch after `max_samples` batches.
+    pub llm_prior_weight: usize,
     /// GMM prior: clusters, samples per cluster, samples kept, strength.
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
@@ -377,8 +400,10 @@ impl Default for LqrConfig {
             init: InitKind::default(),
             init_var: 0.5,
             prior: lgc.prior,
-            prior_ratio: 1.0,
+            init_around: InitAround::default(),
+            prior_ratio: 0.0,
             after_replay: AfterReplay::default(),
+            llm_prior_weight: 0,
             max_clusters: gmm.max_clusters,
             min_samples_per_cluster: gmm.min_samples_per_cluster,
             max_samples: gmm.max_samples,

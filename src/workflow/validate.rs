@@ -419,7 +419,15 @@ impl Checker<'_> {
                 "lqr.prior_ratio",
                 "a number in 0..=1".into(),
                 q.prior_ratio.to_string(),
-                "set lqr.prior_ratio to the share of initial rollouts that replay the LLM trajectory, from 0 to 1".into(),
+                "set lqr.prior_ratio to the share of row 0's rollouts that replay the LLM's actions exactly, from 0 to 1".into(),
+            ));
+        }
+        if q.llm_prior_weight > 1000 {
+            return Err(self.invalid(
+                "lqr.llm_prior_weight",
+                "a whole number from 0 to 1000".into(),
+                q.llm_prior_weight.to_string(),
+                "set lqr.llm_prior_weight to how many copies of the LLM's transitions the GMM prior keeps (0: none kept)".into(),
             ));
         }
         self.at_least("lqr.max_clusters", q.max_clusters, 1)?;
