@@ -94,12 +94,17 @@ pub fn along_trajectory(
     let end = &states[actions.len()];
     let zero = DVector::zeros(nu);
     let mut controller = initial.clone();
-    for t in 0..controller.horizon() {
+    for (t, (bias, gain)) in controller
+        .bias
+        .iter_mut()
+        .zip(&controller.gain)
+        .enumerate()
+    {
         let (x_ref, u_ref) = match actions.get(t) {
             Some(u) => (&states[t], u),
             None => (end, &zero),
         };
-        controller.bias[t] = u_ref - &controller.gain[t] * x_ref;
+        *bias = u_ref - gain * x_ref;
     }
     Ok(controller)
 }
