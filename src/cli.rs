@@ -241,10 +241,10 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
     };
     match summary.outcome {
         RunOutcome::Interrupted => Err(Error::Interrupted),
-        _ => match (args.require_success, summary.final_success_rate) {
+        _ => match (args.require_success, summary.final_success_any) {
             (Some(required), rate) if rate.unwrap_or(0.0) < required => {
                 Err(Error::Failed(format!(
-                    "the final success rate {} is below --require-success {required}",
+                    "the final controller's success_any {} is below --require-success {required}",
                     rate.map_or("-".to_owned(), |r| format!("{r:.2}"))
                 )))
             }

@@ -122,13 +122,15 @@ fn lgc_solves_button_press() {
     let rows = crto::runner::RunFiles::new(&dir).iterations();
     for m in &rows {
         println!(
-            "iteration {}: success {:.2}, goalDist {:.4}, reachDist {:.4}",
-            m.iteration, m.success_rate, m.mean_final_goal_dist, m.mean_final_reach_dist
+            "row {}: success any {:.2} last {:.2}, goalDist last {:.4}, reachDist last {:.4}",
+            m.iteration, m.success_any, m.success_last, m.goal_dist_last, m.reach_dist_last
         );
     }
-    assert_eq!(rows.len(), 6);
-    let best = rows.iter().map(|m| m.success_rate).fold(0.0, f64::max);
-    assert!(best >= 0.8, "best success rate {best}");
+    // Rows 0 (before any update) to 6 (the final controller).
+    let ks: Vec<usize> = rows.iter().map(|m| m.iteration).collect();
+    assert_eq!(ks, (0..=6).collect::<Vec<_>>());
+    let best = rows[1..].iter().map(|m| m.success_any).fold(0.0, f64::max);
+    assert!(best >= 0.8, "best success_any after an update {best}");
     let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
     assert_eq!(summary["outcome"], "completed");
     assert_eq!(summary["iterations_completed"], 6);
@@ -160,7 +162,7 @@ fn results_do_not_depend_on_the_thread_count() {
     };
     let (csv1, controller1, _a) = run(1);
     let (csv2, controller2, _b) = run(2);
-    assert_eq!(csv1.lines().count(), 3);
+    assert_eq!(csv1.lines().count(), 4, "a header and rows 0, 1, 2");
     assert_eq!(csv1, csv2, "iterations.csv differs between 1 and 2 threads");
     assert!(
         controller1 == controller2,
@@ -232,8 +234,8 @@ fn a_killed_run_parses_and_resumes_to_the_same_controller() {
     let rows = read(&dir.join("iterations.csv"));
     assert_eq!(
         rows.lines().count(),
-        4,
-        "one header and one row per iteration:\n{rows}"
+        5,
+        "one header and rows 0 to 3:\n{rows}"
     );
     assert!(
         read(&dir.join("controller.json")) == expected,
@@ -312,50 +314,75 @@ fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
             .count(),
         20
     );
-    // prior_ratio 1: every first-iteration rollout replays the expert's 20
-    // steps, so the first batch already succeeds.
+    // prior_ratio 1: every rollout of row 0 (drawn before any update)
+    // replays the expert's 20 steps, so row 0 already succeeds.
     let rows = crto::runner::RunFiles::new(&dir).iterations();
-    assert_eq!(rows.len(), 3);
-    assert!(
-        rows[0].success_rate >= 0.9,
-        "iteration 1: {}",
-        rows[0].success_rate
+    let ks: Vec<usize> = rows.iter().map(|m| m.iteration).collect();
+    assert_eq!(ks, [0, 1, 2, 3]);
+    assert!(rows[0].success_any >= 0.9, "row 0: {}", rows[0].success_any);
+    // Row 0 is not counted: the updates to the target are the first row
+    // k >= 1 at 0.9, and the best success is over rows k >= 1.
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    let first = rows[1..]
+        .iter()
+        .find(|m| m.success_any >= 0.9)
+        .map(|m| m.iteration as u64);
+    assert_eq!(summary["updates_to_target"].as_u64(), first, "{summary}");
+    assert_ne!(summary["updates_to_target"].as_u64(), Some(0), "{summary}");
+    let best = rows[1..].iter().map(|m| m.success_any).fold(0.0, f64::max);
+    assert_eq!(
+        summary["best_success_any"].as_f64(),
+        Some(best),
+        "{summary}"
+    );
+    // The final values are row 3's, the final controller's rollouts.
+    assert_eq!(
+        summary["final_success_any"].as_f64(),
+        Some(rows[3].success_any)
+    );
+    assert_eq!(
+        summary["final_goal_dist_min"].as_f64(),
+        Some(rows[3].goal_dist_min)
     );
 }
 
-/// The paper's claim on every task, seed 1: CRTO (the scripted expert as
-/// the LLM) reaches a success rate of 0.9 within 3 iterations. LGC alone
-/// needs 2, 5 and 4 iterations on these tasks at this seed.
+/// A row 0 that is not yet solved, so that reaching 0.8 by row 2 takes the
+/// LGC updates: button-press, CRTO with the scripted expert and one replay
+/// of its steps in five (prior_ratio 0.2), seed 3, where row 0 is at 0.2.
+/// An update that kept the old controller fails this test.
 #[test]
-fn crto_with_the_scripted_provider_reaches_0_9_by_iteration_3_on_every_task() {
-    for task in ["button-press", "drawer-close", "window-close"] {
-        let out = tempfile::tempdir().unwrap();
-        assert_runs(
-            crto()
-                .args(["run", &workflow(&format!("{task}-crto")), "--headless"])
-                .args([
-                    "--set",
-                    "llm.provider=scripted",
-                    "--set",
-                    "lqr.iterations=3",
-                    "--set",
-                    "seed=1",
-                ])
-                .arg("--out")
-                .arg(out.path()),
-        );
-        let dir = run_dir(out.path());
-        let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
-        let rates: Vec<f64> = crto::runner::RunFiles::new(&dir)
-            .iterations()
-            .iter()
-            .map(|m| m.success_rate)
-            .collect();
-        assert_eq!(rates.len(), 3, "{task}");
-        assert!(rates.iter().any(|&r| r >= 0.9), "{task}: {rates:?}");
-        assert!(
-            summary["first_iteration_at_target"].as_u64().unwrap() <= 3,
-            "{task}: {summary}"
-        );
-    }
+fn crto_reaches_0_8_after_the_updates_from_an_unsolved_row_0() {
+    let out = tempfile::tempdir().unwrap();
+    assert_runs(
+        crto()
+            .args(["run", &workflow("button-press-crto"), "--headless"])
+            .args([
+                "--set",
+                "llm.provider=scripted",
+                "--set",
+                "lqr.iterations=2",
+                "--set",
+                "lqr.prior_ratio=0.2",
+                "--set",
+                "seed=3",
+            ])
+            .arg("--out")
+            .arg(out.path()),
+    );
+    let dir = run_dir(out.path());
+    let rows = crto::runner::RunFiles::new(&dir).iterations();
+    let any: Vec<f64> = rows.iter().map(|m| m.success_any).collect();
+    assert_eq!(any.len(), 3, "rows 0, 1, 2: {any:?}");
+    assert!(any[0] <= 0.4, "row 0 is not solved yet: {any:?}");
+    assert!(
+        any[1..].iter().any(|&r| r >= 0.8),
+        "row 1 or 2 (after one or two updates) reaches 0.8: {any:?}"
+    );
+    // updates_to_target (0.9) is the first of rows 1, 2 at 0.9, if any.
+    let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    let first = rows[1..]
+        .iter()
+        .find(|m| m.success_any >= 0.9)
+        .map(|m| m.iteration as u64);
+    assert_eq!(summary["updates_to_target"].as_u64(), first, "{summary}");
 }

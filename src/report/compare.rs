@@ -76,10 +76,11 @@ impl Spread {
     }
 }
 
-/// The first iteration whose success rate reaches `target`.
+/// The updates it took to reach `target`: the first row k >= 1 whose
+/// `success_any` reaches it (row 0, before any update, never counts).
 pub fn iterations_to(rows: &[IterationMetrics], target: f64) -> Option<usize> {
     rows.iter()
-        .find(|m| m.success_rate >= target)
+        .find(|m| m.iteration >= 1 && m.success_any >= target)
         .map(|m| m.iteration)
 }
 
@@ -231,8 +232,7 @@ pub fn compare(
     let runs = load_runs(
         paths,
         &|run| {
-            run.final_values()
-                .is_none()
+            (!run.has_results())
                 .then(|| "has no completed iteration and no LLM step yet".to_owned())
         },
         warn,
@@ -271,8 +271,11 @@ pub fn compare(
 /// For each of the per-iteration quantities (in
 /// [`ITERATION_QUANTITIES`]' order), the same quantity among a run's final
 /// values (what an LCCT run's reference line shows).
-const FINAL_OF: [fn(&FinalValues) -> f64; 3] =
-    [|v| v.reach_dist, |v| v.goal_dist, |v| v.success_rate];
+const FINAL_OF: [fn(&FinalValues) -> f64; 3] = [
+    |v| v.reach_dist_last,
+    |v| v.goal_dist_last,
+    |v| v.success_any,
+];
 
 /// The figure: one row per task, one line (and band) per group; a group's
 /// colour is the same in every row.
@@ -382,10 +385,10 @@ mod tests {
     use crate::runner::{RunOutcome, RunSummary};
 
     fn row(iteration: usize, success_rate: f64, goal: f64) -> IterationMetrics {
-        let mut m = IterationMetrics::from_rows(&[0.0; 10], None).unwrap();
+        let mut m = IterationMetrics::from_rows(&[0.0; 13], None).unwrap();
         m.iteration = iteration;
-        m.success_rate = success_rate;
-        m.mean_final_goal_dist = goal;
+        m.success_any = success_rate;
+        m.goal_dist_last = goal;
         m
     }
 
@@ -416,11 +419,14 @@ mod tests {
                 outcome: RunOutcome::Completed,
                 iterations_completed: rows.len(),
                 iterations_planned: 3,
-                final_success_rate: None,
-                best_success_rate: None,
-                final_goal_dist: None,
-                final_reach_dist: None,
-                first_iteration_at_target: None,
+                final_success_any: None,
+                final_success_last: None,
+                final_goal_dist_last: None,
+                final_goal_dist_min: None,
+                final_reach_dist_last: None,
+                final_reach_dist_min: None,
+                best_success_any: None,
+                updates_to_target: None,
                 wall_s: 0.0,
                 run_dir: String::new(),
             }),
@@ -442,11 +448,17 @@ mod tests {
     }
 
     #[test]
-    fn iterations_to_target_is_the_first_iteration_at_or_above_it() {
-        let rows = vec![row(1, 0.2, 0.1), row(2, 0.9, 0.1), row(3, 1.0, 0.1)];
+    fn iterations_to_target_is_the_first_row_after_an_update_at_or_above_it() {
+        // Row 0 (before any update) at 1.0 does not count.
+        let rows = vec![
+            row(0, 1.0, 0.1),
+            row(1, 0.2, 0.1),
+            row(2, 0.9, 0.1),
+            row(3, 1.0, 0.1),
+        ];
         assert_eq!(iterations_to(&rows, 0.9), Some(2));
         assert_eq!(iterations_to(&rows, 1.0), Some(3));
-        assert_eq!(iterations_to(&rows[..1], 0.9), None);
+        assert_eq!(iterations_to(&rows[..2], 0.9), None);
         assert_eq!(iterations_to(&[], 0.9), None);
     }
 
@@ -454,7 +466,7 @@ mod tests {
     fn per_iteration_spreads_over_the_runs_that_have_the_iteration() {
         let a = vec![row(1, 0.0, 0.3), row(2, 0.5, 0.1)];
         let b = vec![row(1, 1.0, 0.1)]; // partial: one iteration
-        let s = per_iteration(&[&a, &b], |m| m.mean_final_goal_dist);
+        let s = per_iteration(&[&a, &b], |m| m.goal_dist_last);
         assert_eq!(s.len(), 2);
         assert_eq!(s[0].0, 1);
         assert!((s[0].1.mean - 0.2).abs() < 1e-12);
@@ -497,23 +509,41 @@ mod tests {
 
     #[test]
     fn the_table_counts_runs_partial_runs_and_runs_that_never_reach_the_target() {
-        // Killed after its first iteration: no final summary.
-        let mut partial = run("lgc", "button-press", 3, 1.0, vec![row(1, 0.2, 0.05)]);
+        // Killed after row 1: no final summary, and no final values (row
+        // 3, the final controller, never ran).
+        let mut partial = run(
+            "lgc",
+            "button-press",
+            3,
+            1.0,
+            vec![row(0, 0.0, 0.06), row(1, 0.2, 0.05)],
+        );
         partial.summary = None;
+        // Row 0 (before any update) at 1.0 never counts as reaching 0.9.
         let runs = vec![
             run(
                 "lgc",
                 "button-press",
                 1,
                 1.0,
-                vec![row(1, 0.2, 0.04), row(2, 0.9, 0.02), row(3, 1.0, 0.01)],
+                vec![
+                    row(0, 1.0, 0.3),
+                    row(1, 0.2, 0.04),
+                    row(2, 0.9, 0.02),
+                    row(3, 1.0, 0.01),
+                ],
             ),
             run(
                 "lgc",
                 "button-press",
                 2,
                 1.0,
-                vec![row(1, 0.2, 0.04), row(2, 0.4, 0.02), row(3, 0.95, 0.03)],
+                vec![
+                    row(0, 0.0, 0.3),
+                    row(1, 0.2, 0.04),
+                    row(2, 0.4, 0.02),
+                    row(3, 0.8, 0.03),
+                ],
             ),
             partial,
             run(
@@ -521,7 +551,12 @@ mod tests {
                 "button-press",
                 1,
                 1.0,
-                vec![row(1, 0.0, 0.5), row(2, 0.0, 0.5), row(3, 0.0, 0.5)],
+                vec![
+                    row(0, 1.0, 0.5),
+                    row(1, 0.0, 0.5),
+                    row(2, 0.0, 0.5),
+                    row(3, 0.0, 0.5),
+                ],
             ),
         ];
         let groups = group_runs(&runs, &[]);
@@ -533,7 +568,7 @@ mod tests {
         );
         assert_eq!(
             lines[2],
-            "| button-press | lgc | 3 | 1 | 2.5 [2.0–3.0] (2/3 reached, not reached by 1) | 0.0300 [0.0100–0.0500] | 0.72 [0.20–1.00] |",
+            "| button-press | lgc | 3 | 1 | 2.0 (1/3 reached, not reached by 2) | 0.0200 [0.0100–0.0300] | 0.90 [0.80–1.00] |",
             "{t}"
         );
         assert_eq!(

@@ -6,13 +6,14 @@ use super::compare::{Group, SUCCESS_TARGET, Spread, iterations_to};
 use super::runs::RunData;
 
 /// The markdown table: per task and group, the runs, the partial runs, the
-/// iterations until the success rate reaches 0.9, the final goalDist and
-/// the final success rate.
+/// updates until `success_any` reaches 0.9 (row 0 never counts), and the
+/// final controller's `goal_dist_last` and `success_any` (row
+/// `lqr.iterations`).
 pub fn table(groups: &[Group]) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "| task | group | runs | partial | iterations to success ≥ {SUCCESS_TARGET} | final goalDist (m) | final success rate |"
+        "| task | group | runs | partial | updates to success_any ≥ {SUCCESS_TARGET} | final goal_dist_last (m) | final success_any |"
     );
     let _ = writeln!(t, "|---|---|---:|---:|---|---|---|");
     for g in groups {
@@ -48,13 +49,13 @@ pub fn table(groups: &[Group]) -> String {
             g.runs.len(),
             g.partial(),
             to_target,
-            fmt(g.finals(|v| v.goal_dist), 4),
-            fmt(g.finals(|v| v.success_rate), 2),
+            fmt(g.finals(|v| v.goal_dist_last), 4),
+            fmt(g.finals(|v| v.success_any), 2),
         );
     }
     let _ = writeln!(
         t,
-        "\nValues: mean [min–max] over the group's runs. Iterations to success: the first iteration whose success rate is ≥ {SUCCESS_TARGET}, over the runs that reached it (a run that did not is counted as not reached, not as a number). Final values: the last iteration a run completed; for LCCT, its LLM phase's last step."
+        "\nValues: mean [min–max] over the group's runs. Updates to success: the first row k ≥ 1 (k LGC updates; row 0, before any update, never counts) whose success_any is ≥ {SUCCESS_TARGET}, over the runs that reached it (a run that did not is counted as not reached, not as a number). Final values: row `lqr.iterations`, fresh rollouts of the final controller (a run stopped before it has none); for LCCT, its LLM phase's rollout."
     );
     let partial: Vec<&RunData> = groups
         .iter()
@@ -62,14 +63,17 @@ pub fn table(groups: &[Group]) -> String {
         .filter(|r| r.is_partial())
         .collect();
     if !partial.is_empty() {
-        let _ = writeln!(t, "\nPartial runs (used for the iterations they have):");
+        let _ = writeln!(
+            t,
+            "\nPartial runs (used for the rows they have; no final values):"
+        );
         for r in partial {
             let _ = writeln!(
                 t,
-                "- {}: {} of {} iterations, {}",
+                "- {}: {} of {} rows, {}",
                 r.dir.display(),
                 r.iterations.len(),
-                r.iterations_planned,
+                r.iterations_planned + 1,
                 r.ending()
             );
         }

@@ -52,23 +52,28 @@ impl<W: Write, J: Write> Headless<W, J> {
     }
 }
 
-/// One line per iteration, e.g.
-/// `iter  3/15  success 0.60  goalDist 0.0340  reachDist 0.0120  cost 812.4  eta 1.2e-3  kl 11.9/12.0  step 1.00  [sim 0.41s fit 0.05s opt 0.02s]`
+/// One line per row k (see `runner::metrics`), e.g.
+/// `iter  3/15  success any 0.60 last 0.40  goalDist last 0.0340 min 0.0101  reachDist last 0.0120 min 0.0080  cost 812.4  eta 1.2e-3  kl 11.9/12.0  step 1.00  [sim 0.41s fit 0.05s opt 0.02s]`;
+/// the last row, the final controller's evaluation, has no update and ends
+/// in `final controller` instead.
 pub fn iteration_line(m: &IterationMetrics, planned: usize) -> String {
-    format!(
-        "iter {:>2}/{planned}  success {:.2}  goalDist {:.4}  reachDist {:.4}  cost {:.1}  eta {:.1e}  kl {:.1}/{:.1}  step {:.2}  [sim {:.2}s fit {:.2}s opt {:.2}s]",
+    let metrics = format!(
+        "iter {:>2}/{planned}  success any {:.2} last {:.2}  goalDist last {:.4} min {:.4}  reachDist last {:.4} min {:.4}  cost {:.1}",
         m.iteration,
-        m.success_rate,
-        m.mean_final_goal_dist,
-        m.mean_final_reach_dist,
+        m.success_any,
+        m.success_last,
+        m.goal_dist_last,
+        m.goal_dist_min,
+        m.reach_dist_last,
+        m.reach_dist_min,
         m.sample_cost,
-        m.eta,
-        m.kl,
-        m.kl_target,
-        m.step_mult,
-        m.simulate_s,
-        m.fit_s,
-        m.optimize_s,
+    );
+    if m.iteration == planned {
+        return format!("{metrics}  final controller  [sim {:.2}s]", m.simulate_s);
+    }
+    format!(
+        "{metrics}  eta {:.1e}  kl {:.1}/{:.1}  step {:.2}  [sim {:.2}s fit {:.2}s opt {:.2}s]",
+        m.eta, m.kl, m.kl_target, m.step_mult, m.simulate_s, m.fit_s, m.optimize_s,
     )
 }
 
@@ -76,16 +81,21 @@ pub fn summary_line(s: &RunSummary) -> String {
     let rate = |r: Option<f64>| r.map_or("-".to_owned(), |r| format!("{r:.2}"));
     let dist = |d: Option<f64>| d.map_or("-".to_owned(), |d| format!("{d:.4}"));
     let line = format!(
-        "{}: {} after {}/{} iterations in {:.1}s; success rate {} (best {}), goalDist {}, reachDist {}; run directory {}",
+        "{}: {} after {}/{} iterations in {:.1}s; final success any {} last {} (best any {}, {} updates to target), goalDist last {} min {}, reachDist last {} min {}; run directory {}",
         s.name,
         s.outcome.label(),
         s.iterations_completed,
         s.iterations_planned,
         s.wall_s,
-        rate(s.final_success_rate),
-        rate(s.best_success_rate),
-        dist(s.final_goal_dist),
-        dist(s.final_reach_dist),
+        rate(s.final_success_any),
+        rate(s.final_success_last),
+        rate(s.best_success_any),
+        s.updates_to_target
+            .map_or("-".to_owned(), |k| k.to_string()),
+        dist(s.final_goal_dist_last),
+        dist(s.final_goal_dist_min),
+        dist(s.final_reach_dist_last),
+        dist(s.final_reach_dist_min),
         s.run_dir,
     );
     // A failed run's error follows as crto's own error line.
@@ -113,14 +123,15 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
             } => {
                 self.planned_iterations = *iterations;
                 if let Some(bar) = &self.bar {
-                    bar.set_length((iterations * samples) as u64);
+                    // Rows 0..=iterations of `samples` rollouts each.
+                    bar.set_length(((iterations + 1) * samples) as u64);
                     if let Some(k) = resumed_after {
-                        self.rollouts_done = (k * samples) as u64;
+                        self.rollouts_done = ((k + 1) * samples) as u64;
                         bar.set_position(self.rollouts_done);
                     }
                 }
                 let resumed = resumed_after
-                    .map(|k| format!(", resumed after iteration {k}"))
+                    .map(|k| format!(", resumed after iteration {k}'s update"))
                     .unwrap_or_default();
                 let plan = if *iterations == 0 {
                     format!("{horizon} LLM steps")
@@ -144,8 +155,8 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 }
                 if let Some(bar) = &self.bar {
                     bar.set_message(format!(
-                        "success {:.2} goalDist {:.4}",
-                        m.success_rate, m.mean_final_goal_dist
+                        "success any {:.2} goalDist last {:.4}",
+                        m.success_any, m.goal_dist_last
                     ));
                 }
                 self.say(&line);

@@ -5,11 +5,12 @@
 //!   phase when the run has one (LCCT, CRTO: the trajectory the LLM chose),
 //!   else of the last completed iteration's rollouts, drawn as their mean
 //!   over the rollouts with a min–max band (the title says which).
-//! - `iterations.png` / `iterations.svg` (LGC, CRTO): the mean final
-//!   reachDist and goalDist and the success rate against the iteration.
+//! - `iterations.png` / `iterations.svg` (LGC, CRTO): `reach_dist_last`,
+//!   `goal_dist_last` and `success_any` against the row k (LGC updates;
+//!   row 0 is before any update, the last row the final controller).
 //!
 //! A run that did not finish is drawn with what it has, and its titles say
-//! so ("partial: 2 of 10 iterations").
+//! so ("partial: 2 of 11 rows").
 //!
 //! `crto plot RUN_DIR RUN_DIR...` (or a folder holding several runs) draws
 //! the same two figures with one line per run in every panel, each run in
@@ -126,7 +127,8 @@ pub fn figures(run: &RunData) -> Vec<(&'static str, Figure)> {
     out
 }
 
-/// "(partial: 2 of 10 iterations, killed)" for a run that did not finish.
+/// "(partial: 2 of 11 rows, killed)" for a run that did not finish (rows
+/// 0..=`lqr.iterations`).
 pub fn partial_note(run: &RunData) -> Option<String> {
     if !run.is_partial() {
         return None;
@@ -139,9 +141,9 @@ pub fn partial_note(run: &RunData) -> Option<String> {
         )
     } else {
         format!(
-            "(partial: {} of {} iterations, {how})",
+            "(partial: {} of {} rows, {how})",
             run.iterations.len(),
-            run.iterations_planned
+            run.iterations_planned + 1
         )
     })
 }
@@ -195,21 +197,21 @@ pub const STEP_QUANTITIES: [Quantity<Step>; 4] = [
 /// The three per-iteration quantities.
 pub const ITERATION_QUANTITIES: [Quantity<IterationMetrics>; 3] = [
     Quantity {
-        name: "mean final reachDist",
-        y_label: "reachDist (m)",
-        of: |m| m.mean_final_reach_dist,
+        name: "reach_dist_last",
+        y_label: "reachDist, last step (m)",
+        of: |m| m.reach_dist_last,
         y_range: None,
     },
     Quantity {
-        name: "mean final goalDist",
-        y_label: "goalDist (m)",
-        of: |m| m.mean_final_goal_dist,
+        name: "goal_dist_last",
+        y_label: "goalDist, last step (m)",
+        of: |m| m.goal_dist_last,
         y_range: None,
     },
     Quantity {
-        name: "success rate",
-        y_label: "success rate",
-        of: |m| m.success_rate,
+        name: "success_any",
+        y_label: "success, any step (share)",
+        of: |m| m.success_any,
         y_range: Some((0.0, 1.0)),
     },
 ];
@@ -342,7 +344,7 @@ pub fn iterations_figure(run: &RunData) -> Option<Figure> {
         .iter()
         .map(|q| Panel {
             title: format!("{}: {} on {}", q.name, run.method, run.task),
-            x_label: "iteration".to_owned(),
+            x_label: "iteration (updates)".to_owned(),
             y_label: q.y_label.to_owned(),
             series: vec![iteration_series(run, q.of, 0)],
             y_range: q.y_range,

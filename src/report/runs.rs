@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::runner::artifacts::{ArtifactError, WORKFLOW_FILE};
+use crate::runner::metrics::BatchMetrics;
 use crate::runner::{IterationMetrics, Phase, RunEventKind, RunFiles, RunOutcome, RunSummary};
 use crate::workflow::Method;
 
@@ -46,14 +47,10 @@ pub struct IterationSteps {
     pub steps: Vec<Step>,
 }
 
-/// The last values of a run: of its last completed iteration, or for a run
-/// without iterations (LCCT) of its LLM phase.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FinalValues {
-    pub reach_dist: f64,
-    pub goal_dist: f64,
-    pub success_rate: f64,
-}
+/// A run's final values (see `runner::metrics`): its row
+/// `lqr.iterations`, the final controller's evaluation, or for a run
+/// without iterations (LCCT) its LLM phase's one rollout.
+pub type FinalValues = BatchMetrics;
 
 /// What `crto plot` and `crto compare` know of one run directory.
 #[derive(Debug, Clone)]
@@ -275,7 +272,8 @@ impl RunData {
         match &self.summary {
             Some(s) => {
                 s.outcome != RunOutcome::Completed
-                    || self.iterations.len() < self.iterations_planned
+                    || (self.method != Method::Lcct.as_str()
+                        && self.iterations.len() <= self.iterations_planned)
             }
             None => true,
         }
@@ -297,30 +295,46 @@ impl RunData {
         }
     }
 
-    /// The run's last values: of its last iteration, else of its LLM phase
-    /// (its last step; success when any step succeeded), else the summary's.
+    /// The run's final values: its row `iterations_planned` (the final
+    /// controller's evaluation), else for a run without rows its LLM
+    /// phase's rollout, else the summary's. A run stopped before its last
+    /// row has none.
     pub fn final_values(&self) -> Option<FinalValues> {
-        if let Some(m) = self.iterations.last() {
-            return Some(FinalValues {
-                reach_dist: m.mean_final_reach_dist,
-                goal_dist: m.mean_final_goal_dist,
-                success_rate: m.success_rate,
-            });
+        if !self.iterations.is_empty() {
+            return self
+                .iterations
+                .iter()
+                .find(|m| m.iteration == self.iterations_planned)
+                .map(IterationMetrics::batch);
         }
         if let Some(last) = self.llm_steps.last() {
-            let success = self.llm_steps.iter().any(|s| s.success);
+            let min =
+                |f: fn(&Step) -> f64| self.llm_steps.iter().map(f).fold(f64::INFINITY, f64::min);
+            let rate = |b: bool| if b { 1.0 } else { 0.0 };
             return Some(FinalValues {
-                reach_dist: last.reach_dist,
-                goal_dist: last.goal_dist,
-                success_rate: if success { 1.0 } else { 0.0 },
+                success_any: rate(self.llm_steps.iter().any(|s| s.success)),
+                success_last: rate(last.success),
+                goal_dist_last: last.goal_dist,
+                goal_dist_min: min(|s| s.goal_dist),
+                reach_dist_last: last.reach_dist,
+                reach_dist_min: min(|s| s.reach_dist),
             });
         }
         let s = self.summary.as_ref()?;
         Some(FinalValues {
-            reach_dist: s.final_reach_dist?,
-            goal_dist: s.final_goal_dist?,
-            success_rate: s.final_success_rate?,
+            success_any: s.final_success_any?,
+            success_last: s.final_success_last?,
+            goal_dist_last: s.final_goal_dist_last?,
+            goal_dist_min: s.final_goal_dist_min?,
+            reach_dist_last: s.final_reach_dist_last?,
+            reach_dist_min: s.final_reach_dist_min?,
         })
+    }
+
+    /// Whether the run has anything to show: a row, an LLM step or final
+    /// values in its summary.
+    pub fn has_results(&self) -> bool {
+        !self.iterations.is_empty() || !self.llm_steps.is_empty() || self.final_values().is_some()
     }
 
     /// A resolved workflow key (`lqr.prior_ratio`) as text, or `None` when

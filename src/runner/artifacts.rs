@@ -7,10 +7,10 @@
 //!   events.jsonl         every RunEvent, one JSON object a line
 //!   memory.jsonl         every transition (x, u, x', feedback)
 //!   llm.jsonl            every LLM request's digest, reply, parse result, latency, tokens
-//!   iterations.csv       one row of IterationMetrics per iteration (reproducible)
-//!   timings.csv          the wall time of each iteration, split
+//!   iterations.csv       one row of IterationMetrics per row k = 0..=lqr.iterations (reproducible)
+//!   timings.csv          the wall time of each row, split
 //!   controller.json      the latest controller
-//!   checkpoint/iter-NNNN.json   optimiser state after the last iteration (for --resume)
+//!   checkpoint/iter-NNNN.json   optimiser state after row NNNN's update (for --resume)
 //!   summary.json         the outcome (rewritten at the end)
 //! ```
 //!
@@ -137,7 +137,8 @@ impl RunDir {
     }
 
     /// Opens an existing run directory to continue it (`--resume`): keeps
-    /// the rows of iterations up to `keep_iterations` and appends after them.
+    /// the first `keep_iterations` rows of `iterations.csv` (and
+    /// `timings.csv`) and appends after them.
     pub fn reopen(root: &Path, keep_iterations: usize) -> Result<RunDir, ArtifactError> {
         for (file, missing) in [
             (WORKFLOW_FILE, "workflow.toml"),
@@ -215,7 +216,7 @@ impl RunDir {
         write_atomic(&self.root.join(file), text.as_bytes())
     }
 
-    /// Saves the optimiser state after an iteration (1-based), then removes
+    /// Saves the optimiser state after row `iteration`'s update, then removes
     /// the previous one: a checkpoint holds the GMM prior and the fitted
     /// models (megabytes), and resuming needs only the last.
     pub fn write_checkpoint(

@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::metrics::BatchMetrics;
 use crate::llm::Provider;
 use crate::workflow::Method;
 
@@ -51,20 +52,29 @@ impl RunOutcome {
     }
 }
 
-/// The metrics of one optimiser iteration (DESIGN.md section 6).
+/// One row of the LQR loop (see [`super::metrics`]): row k is a batch of
+/// fresh rollouts of the controller after k LGC updates, with the update
+/// fitted to them (none on the last row, the final controller's
+/// evaluation).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IterationMetrics {
-    /// 1-based iteration number.
+    /// k: the LGC updates behind the controller that drew this row's
+    /// rollouts (0 = before any update; `lqr.iterations` = the final one).
     pub iteration: usize,
-    /// Mean over the N rollouts of the last step's reachDist (m).
-    pub mean_final_reach_dist: f64,
-    /// Mean over the N rollouts of the last step's goalDist (m).
-    pub mean_final_goal_dist: f64,
-    /// Share of the rollouts that reached success at any step.
-    pub success_rate: f64,
-    /// Mean cost of the sampled rollouts (eq. 11 summed over the horizon).
+    /// Share of the rollouts solved after at least one step.
+    pub success_any: f64,
+    /// Share of the rollouts solved after the last step.
+    pub success_last: f64,
+    /// Means over the rollouts of goalDist and reachDist after the last
+    /// step and at their smallest over the episode (m).
+    pub goal_dist_last: f64,
+    pub goal_dist_min: f64,
+    pub reach_dist_last: f64,
+    pub reach_dist_min: f64,
+    /// Mean cost of the rollouts (eq. 11 summed over the horizon).
     pub sample_cost: f64,
-    /// The optimiser's Laplace estimate of the new controller's cost.
+    /// The optimiser's Laplace estimate of the new controller's cost (NaN
+    /// where no update was fitted: the last row, a skipped update).
     #[serde(deserialize_with = "null_as_nan")]
     pub expected_cost: f64,
     /// KL multiplier found by the eta search.
@@ -75,14 +85,15 @@ pub struct IterationMetrics {
     pub kl: f64,
     #[serde(deserialize_with = "null_as_nan")]
     pub kl_target: f64,
-    /// Step-size multiplier after adaptation.
+    /// Step-size multiplier after adaptation (NaN on the last row).
+    #[serde(deserialize_with = "null_as_nan")]
     pub step_mult: f64,
-    /// Wall time of this iteration, split (s).
+    /// Wall time of this row, split (s).
     pub simulate_s: f64,
     pub fit_s: f64,
     pub optimize_s: f64,
-    /// Why the optimiser kept the previous controller this iteration (a
-    /// numerical failure of the update); the next iteration samples again.
+    /// Why the optimiser kept the previous controller after this row (a
+    /// numerical failure of the update); the next row samples it again.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub skipped: Option<String>,
 }
@@ -90,11 +101,14 @@ pub struct IterationMetrics {
 impl IterationMetrics {
     /// The columns of `iterations.csv`: everything a seeded run reproduces
     /// exactly (wall times go to `timings.csv`, so two runs can be diffed).
-    pub const CSV_HEADER: [&'static str; 10] = [
+    pub const CSV_HEADER: [&'static str; 13] = [
         "iteration",
-        "mean_final_reach_dist",
-        "mean_final_goal_dist",
-        "success_rate",
+        "success_any",
+        "success_last",
+        "goal_dist_last",
+        "goal_dist_min",
+        "reach_dist_last",
+        "reach_dist_min",
         "sample_cost",
         "expected_cost",
         "eta",
@@ -106,12 +120,27 @@ impl IterationMetrics {
     pub const TIMINGS_HEADER: [&'static str; 4] =
         ["iteration", "simulate_s", "fit_s", "optimize_s"];
 
-    pub fn csv_row(&self) -> [f64; 10] {
+    /// The row's batch metrics.
+    pub fn batch(&self) -> BatchMetrics {
+        BatchMetrics {
+            success_any: self.success_any,
+            success_last: self.success_last,
+            goal_dist_last: self.goal_dist_last,
+            goal_dist_min: self.goal_dist_min,
+            reach_dist_last: self.reach_dist_last,
+            reach_dist_min: self.reach_dist_min,
+        }
+    }
+
+    pub fn csv_row(&self) -> [f64; 13] {
         [
             self.iteration as f64,
-            self.mean_final_reach_dist,
-            self.mean_final_goal_dist,
-            self.success_rate,
+            self.success_any,
+            self.success_last,
+            self.goal_dist_last,
+            self.goal_dist_min,
+            self.reach_dist_last,
+            self.reach_dist_min,
             self.sample_cost,
             self.expected_cost,
             self.eta,
@@ -138,15 +167,18 @@ impl IterationMetrics {
         let t = |i: usize| timings.and_then(|t| t.get(i).copied()).unwrap_or(0.0);
         Some(IterationMetrics {
             iteration: row[0] as usize,
-            mean_final_reach_dist: row[1],
-            mean_final_goal_dist: row[2],
-            success_rate: row[3],
-            sample_cost: row[4],
-            expected_cost: row[5],
-            eta: row[6],
-            kl: row[7],
-            kl_target: row[8],
-            step_mult: row[9],
+            success_any: row[1],
+            success_last: row[2],
+            goal_dist_last: row[3],
+            goal_dist_min: row[4],
+            reach_dist_last: row[5],
+            reach_dist_min: row[6],
+            sample_cost: row[7],
+            expected_cost: row[8],
+            eta: row[9],
+            kl: row[10],
+            kl_target: row[11],
+            step_mult: row[12],
             simulate_s: t(1),
             fit_s: t(2),
             optimize_s: t(3),
@@ -164,16 +196,24 @@ pub struct RunSummary {
     pub seed: u64,
     #[serde(flatten)]
     pub outcome: RunOutcome,
+    /// The last row recorded (k, the updates behind it).
     pub iterations_completed: usize,
+    /// `lqr.iterations`: the updates of a whole run (rows 0..=it).
     pub iterations_planned: usize,
-    /// Success rate of the last completed iteration.
-    pub final_success_rate: Option<f64>,
-    pub best_success_rate: Option<f64>,
-    pub final_goal_dist: Option<f64>,
-    pub final_reach_dist: Option<f64>,
-    /// First iteration whose success rate reached the run's target
-    /// (`--require-success`, else 0.9).
-    pub first_iteration_at_target: Option<usize>,
+    /// The final controller's evaluation (row `iterations_planned`; for
+    /// LCCT its one rollout): none until that row exists.
+    pub final_success_any: Option<f64>,
+    pub final_success_last: Option<f64>,
+    pub final_goal_dist_last: Option<f64>,
+    pub final_goal_dist_min: Option<f64>,
+    pub final_reach_dist_last: Option<f64>,
+    pub final_reach_dist_min: Option<f64>,
+    /// The highest `success_any` over rows k >= 1 (after an update).
+    pub best_success_any: Option<f64>,
+    /// The first row k >= 1 whose `success_any` reached the run's target
+    /// (`--require-success`, else 0.9): the updates it took. Row 0 never
+    /// counts.
+    pub updates_to_target: Option<usize>,
     pub wall_s: f64,
     pub run_dir: String,
 }
@@ -196,12 +236,12 @@ pub enum RunEventKind {
         iterations: usize,
         samples: usize,
         run_dir: String,
-        /// The iteration a resumed run continues after.
+        /// The row whose checkpoint a resumed run continues after.
         resumed_after: Option<usize>,
     },
     StepTaken {
         phase: Phase,
-        /// 1-based optimiser iteration (none in the LLM phase).
+        /// The row k (none in the LLM phase).
         iteration: Option<usize>,
         rollout: usize,
         /// 1-based step within the rollout.
@@ -216,10 +256,13 @@ pub enum RunEventKind {
         phase: Phase,
         iteration: Option<usize>,
         rollout: usize,
-        success: bool,
+        success_any: bool,
+        success_last: bool,
         first_success_step: Option<usize>,
-        final_reach_dist: f64,
-        final_goal_dist: f64,
+        goal_dist_last: f64,
+        goal_dist_min: f64,
+        reach_dist_last: f64,
+        reach_dist_min: f64,
         /// NaN (written as null) where there is none: the LLM phase's rollout.
         #[serde(deserialize_with = "null_as_nan")]
         cost: f64,
@@ -314,10 +357,13 @@ mod tests {
                 phase: Phase::Llm,
                 iteration: None,
                 rollout: 0,
-                success: false,
+                success_any: false,
+                success_last: false,
                 first_success_step: None,
-                final_reach_dist: 0.1,
-                final_goal_dist: 0.2,
+                goal_dist_last: 0.2,
+                goal_dist_min: 0.15,
+                reach_dist_last: 0.1,
+                reach_dist_min: 0.05,
                 cost: f64::NAN,
             },
         };

@@ -1,12 +1,12 @@
-//! The LQR loop: sample N rollouts of the linear-Gaussian controller, record
-//! them, improve the controller by one optimiser update, checkpoint, repeat.
+//! The LQR loop, counted in updates (see [`super::metrics`]): row k is a
+//! batch of N fresh rollouts of the controller after k updates. Rows
+//! 0..N-1 (N = `lqr.iterations`) are each followed by the optimiser's
+//! update fitted to them ([`TrajectoryOptimizer::update`], KL-LQR's
+//! `Lgc::iterate`) and a checkpoint; row N is the final controller's
+//! evaluation, with no update after it. Row 0 is drawn before any update
+//! (with CRTO: the LLM phase's replays, then exploration).
 //!
-//! One iteration `i` (1-based): the controller of iteration `i - 1` draws
-//! the N rollouts (their success rate and distances are iteration `i`'s
-//! metrics), then the optimiser ([`TrajectoryOptimizer::update`], KL-LQR's
-//! `Lgc::iterate`) fits the dynamics to them and returns the next
-//! controller. After the last iteration the final controller is evaluated
-//! on N more rollouts.
+//! Row k's noise is `noise_seed(seed, k + 1, n)`.
 
 use std::time::Instant;
 
@@ -17,16 +17,18 @@ use super::control::Control;
 use super::crto::{LlmPrefix, ReplayThen};
 use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase};
+use super::metrics::BatchMetrics;
 use super::optimizer::{LgcPolicy, TrajectoryOptimizer};
-use super::record::{BatchStats, batch_stats, record_batch, sample_set, trajectory_costs};
+use super::record::{record_batch, sample_set, trajectory_costs};
 use super::rollout::{Policy, Sampler, noise_seed};
 use crate::lgc::{CostSum, Lgc, LgcError};
 
-/// What `--resume` restores: the optimiser after a completed iteration.
+/// What `--resume` restores: the optimiser after row `iteration`'s update
+/// (the resumed run continues at row `iteration + 1`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(bound = "O: TrajectoryOptimizer")]
 pub struct Checkpoint<O = Lgc> {
-    /// Iterations completed (1-based number of the last one).
+    /// The row k whose update the optimiser holds.
     pub iteration: usize,
     /// The optimiser's whole state (the key is `lgc` in the files).
     #[serde(rename = "lgc")]
@@ -42,19 +44,19 @@ pub struct LoopConfig {
     /// The task cost the optimiser minimises (to report each rollout's).
     pub cost: CostSum,
     /// CRTO: the LLM phase's actions, replayed at the start of this many of
-    /// the first iteration's rollouts.
+    /// row 0's rollouts.
     pub llm_prefix: Option<LlmPrefix>,
 }
 
 /// How the loop ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LoopEnd {
-    Completed { evaluation: BatchStats },
+    Completed { evaluation: BatchMetrics },
     Interrupted,
 }
 
-/// Runs iterations `first ..= iterations` (1-based; `first` is 1, or the
-/// iteration after a resumed run's checkpoint).
+/// Runs rows `first ..= iterations` (`first` is 0, or the row after a
+/// resumed run's checkpoint).
 pub fn run_loop<O: TrajectoryOptimizer>(
     config: &LoopConfig,
     sampler: &Sampler,
@@ -65,13 +67,14 @@ pub fn run_loop<O: TrajectoryOptimizer>(
     on_iteration: &mut dyn FnMut(&IterationMetrics),
 ) -> Result<LoopEnd, RunError> {
     let cost = &config.cost;
+    let mut evaluation = None;
     for iteration in first..=config.iterations {
         if control.checkpoint() {
             return Ok(LoopEnd::Interrupted);
         }
         let clock = Instant::now();
         let seeds: Vec<u64> = (0..config.samples)
-            .map(|n| noise_seed(config.seed, iteration, n))
+            .map(|n| noise_seed(config.seed, iteration + 1, n))
             .collect();
         let controller = LgcPolicy(lgc.controller());
         let replay = config.llm_prefix.as_ref().map(|prefix| ReplayThen {
@@ -79,7 +82,7 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             controller: lgc.controller(),
         });
         let replays = match (&config.llm_prefix, iteration) {
-            (Some(prefix), 1) => prefix.replays,
+            (Some(prefix), 0) => prefix.replays,
             _ => 0,
         };
         let policies: Vec<&dyn Policy> = (0..config.samples)
@@ -96,24 +99,44 @@ pub fn run_loop<O: TrajectoryOptimizer>(
         let samples = sample_set(&rollouts)?;
         let costs = trajectory_costs(cost, &samples);
         record_batch(emitter, Phase::Lqr, Some(iteration), &rollouts, &costs)?;
-        let stats = batch_stats(&rollouts);
+        let batch = BatchMetrics::of(&rollouts);
+        let row = |sample_cost: f64, fit_s: f64, optimize_s: f64| IterationMetrics {
+            iteration,
+            success_any: batch.success_any,
+            success_last: batch.success_last,
+            goal_dist_last: batch.goal_dist_last,
+            goal_dist_min: batch.goal_dist_min,
+            reach_dist_last: batch.reach_dist_last,
+            reach_dist_min: batch.reach_dist_min,
+            sample_cost,
+            expected_cost: f64::NAN,
+            eta: f64::NAN,
+            kl: f64::NAN,
+            kl_target: f64::NAN,
+            step_mult: f64::NAN,
+            simulate_s,
+            fit_s,
+            optimize_s,
+            skipped: None,
+        };
+        let mean_cost = costs.iter().sum::<f64>() / costs.len().max(1) as f64;
+        if iteration == config.iterations {
+            // The final controller's evaluation: no update after it.
+            let metrics = row(mean_cost, 0.0, 0.0);
+            emitter.iteration(&metrics)?;
+            on_iteration(&metrics);
+            evaluation = Some(batch);
+            break;
+        }
         let clock = Instant::now();
         let metrics = match lgc.update(&samples) {
             Ok(update) => IterationMetrics {
-                iteration,
-                mean_final_reach_dist: stats.mean_final_reach_dist,
-                mean_final_goal_dist: stats.mean_final_goal_dist,
-                success_rate: stats.success_rate,
-                sample_cost: update.sample_cost,
                 expected_cost: update.expected_cost,
                 eta: update.eta,
                 kl: update.kl,
                 kl_target: update.kl_target,
                 step_mult: update.step_mult,
-                simulate_s,
-                fit_s: update.fit_s,
-                optimize_s: update.optimize_s,
-                skipped: None,
+                ..row(update.sample_cost, update.fit_s, update.optimize_s)
             },
             // Numerical trouble in the update is expected with poor data
             // (e.g. identical replayed LLM steps): `iterate` leaves the
@@ -123,22 +146,11 @@ pub fn run_loop<O: TrajectoryOptimizer>(
                 | LgcError::NotPositiveDefinite { .. }
                 | LgcError::NonFiniteDynamics { .. }),
             ) => IterationMetrics {
-                iteration,
-                mean_final_reach_dist: stats.mean_final_reach_dist,
-                mean_final_goal_dist: stats.mean_final_goal_dist,
-                success_rate: stats.success_rate,
-                sample_cost: costs.iter().sum::<f64>() / costs.len().max(1) as f64,
-                expected_cost: f64::NAN,
-                eta: f64::NAN,
-                kl: f64::NAN,
-                kl_target: f64::NAN,
                 step_mult: lgc.step_mult(),
-                simulate_s,
-                fit_s: clock.elapsed().as_secs_f64(),
-                optimize_s: 0.0,
                 skipped: Some(format!(
                     "the update failed and the controller was kept: {e}"
                 )),
+                ..row(mean_cost, clock.elapsed().as_secs_f64(), 0.0)
             },
             Err(e) => return Err(e.into()),
         };
@@ -153,18 +165,8 @@ pub fn run_loop<O: TrajectoryOptimizer>(
         emitter.iteration(&metrics)?;
         on_iteration(&metrics);
     }
-    // Evaluate the final controller on fresh noise.
-    let seeds: Vec<u64> = (0..config.samples)
-        .map(|n| noise_seed(config.seed, config.iterations + 1, n))
-        .collect();
-    let batch = sampler.sample(&LgcPolicy(lgc.controller()), &seeds, control)?;
-    let Some(rollouts) = batch.into_iter().collect::<Option<Vec<_>>>() else {
-        return Ok(LoopEnd::Interrupted);
-    };
-    let samples = sample_set(&rollouts)?;
-    let costs = trajectory_costs(cost, &samples);
-    record_batch(emitter, Phase::Lqr, None, &rollouts, &costs)?;
-    Ok(LoopEnd::Completed {
-        evaluation: batch_stats(&rollouts),
+    Ok(match evaluation {
+        Some(evaluation) => LoopEnd::Completed { evaluation },
+        None => LoopEnd::Interrupted,
     })
 }

@@ -44,8 +44,9 @@ impl EpisodeMetrics {
     pub fn of(rollout: &Rollout) -> EpisodeMetrics {
         let steps = &rollout.feedback[1.min(rollout.feedback.len() - 1)..];
         let last = rollout.last();
-        let min =
-            |f: fn(&crate::types::Feedback) -> f64| steps.iter().map(f).fold(f64::INFINITY, f64::min);
+        let min = |f: fn(&crate::types::Feedback) -> f64| {
+            steps.iter().map(f).fold(f64::INFINITY, f64::min)
+        };
         let first_success_step = rollout.first_success_step();
         EpisodeMetrics {
             success_any: first_success_step.is_some(),

@@ -1,8 +1,8 @@
 //! What both phases record: each transition in `memory.jsonl` and as a
-//! `StepTaken` event, each rollout's end as `RolloutFinished`, and the
-//! aggregates of a batch. The LLM phase records one partial rollout step
-//! by step; the LQR loop records whole batches, in rollout order (so the
-//! files do not depend on scheduling).
+//! `StepTaken` event, and each rollout's end, with its
+//! [`EpisodeMetrics`], as `RolloutFinished`. The LLM phase records one
+//! partial rollout step by step; the LQR loop records whole batches, in
+//! rollout order (so the files do not depend on scheduling).
 
 use nalgebra::DVector;
 use serde::Serialize;
@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::RunError;
 use super::emitter::Emitter;
 use super::events::{Phase, RunEventKind};
+use super::metrics::EpisodeMetrics;
 use super::rollout::{Rollout, state_of};
 use crate::lgc::{Cost, CostSum, SampleSet, Trajectory};
 use crate::types::{Action, Feedback};
@@ -30,8 +31,8 @@ pub struct Transition<'a> {
     pub success: bool,
 }
 
-/// Where a step belongs: its phase, LQR iteration (none for the LLM phase
-/// and the final evaluation) and rollout index.
+/// Where a step belongs: its phase, LQR row k (none for the LLM phase) and
+/// rollout index.
 #[derive(Debug, Clone, Copy)]
 pub struct StepOf {
     pub phase: Phase,
@@ -82,15 +83,18 @@ pub fn record_rollout(
     rollout: &Rollout,
     cost: f64,
 ) -> Result<(), RunError> {
-    let last = rollout.last();
+    let m = EpisodeMetrics::of(rollout);
     emitter.emit(RunEventKind::RolloutFinished {
         phase: of.phase,
         iteration: of.iteration,
         rollout: of.rollout,
-        success: rollout.first_success_step().is_some(),
-        first_success_step: rollout.first_success_step(),
-        final_reach_dist: last.reach_dist,
-        final_goal_dist: last.goal_dist,
+        success_any: m.success_any,
+        success_last: m.success_last,
+        first_success_step: m.first_success_step,
+        goal_dist_last: m.goal_dist_last,
+        goal_dist_min: m.goal_dist_min,
+        reach_dist_last: m.reach_dist_last,
+        reach_dist_min: m.reach_dist_min,
         cost,
     })
 }
@@ -118,27 +122,6 @@ pub fn record_batch(
         record_rollout(emitter, of, rollout, cost)?;
     }
     Ok(())
-}
-
-/// Aggregates of a batch of rollouts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BatchStats {
-    pub success_rate: f64,
-    pub mean_final_reach_dist: f64,
-    pub mean_final_goal_dist: f64,
-}
-
-pub fn batch_stats(rollouts: &[Rollout]) -> BatchStats {
-    let n = rollouts.len().max(1) as f64;
-    BatchStats {
-        success_rate: rollouts
-            .iter()
-            .filter(|r| r.first_success_step().is_some())
-            .count() as f64
-            / n,
-        mean_final_reach_dist: rollouts.iter().map(|r| r.last().reach_dist).sum::<f64>() / n,
-        mean_final_goal_dist: rollouts.iter().map(|r| r.last().goal_dist).sum::<f64>() / n,
-    }
 }
 
 /// The rollouts as the optimiser's samples.

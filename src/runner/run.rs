@@ -16,9 +16,9 @@ use super::error::{RunError, RunFailure};
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
 use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, run_loop};
 use super::llm_phase::run_llm_phase;
+use super::metrics::BatchMetrics;
 use super::optimizer::TrajectoryOptimizer;
 use super::plan::{MethodPlan, initial_controller, task_spec};
-use super::record::batch_stats;
 use super::rollout::{Sampler, state_of};
 use super::run_files::RunFiles;
 use super::task_cost::task_cost;
@@ -67,7 +67,8 @@ pub fn run_workflow(
             let (k, checkpoint): (usize, Checkpoint) =
                 files.latest_checkpoint().map_err(RunError::from)?;
             let previous = files.summary().ok();
-            let dir = RunDir::reopen(root, k).map_err(RunError::from)?;
+            // Rows 0..=k are done; the run continues at row k + 1.
+            let dir = RunDir::reopen(root, k + 1).map_err(RunError::from)?;
             (
                 dir,
                 checkpoint.optimizer,
@@ -103,15 +104,22 @@ pub fn run_workflow(
         outcome: RunOutcome::Running,
         iterations_completed: resumed_after.unwrap_or(0),
         iterations_planned: plan.iterations,
-        final_success_rate: None,
-        best_success_rate: None,
-        final_goal_dist: None,
-        final_reach_dist: None,
-        first_iteration_at_target: None,
+        final_success_any: None,
+        final_success_last: None,
+        final_goal_dist_last: None,
+        final_goal_dist_min: None,
+        final_reach_dist_last: None,
+        final_reach_dist_min: None,
+        best_success_any: None,
+        updates_to_target: None,
         wall_s: offset_s,
         run_dir: run_dir.clone(),
     };
-    let mut tracker = Tracker::new(options.target_success, resumed_after.map(|_| dir.root()));
+    let mut tracker = Tracker::new(
+        options.target_success,
+        plan.iterations,
+        resumed_after.map(|_| dir.root()),
+    );
     let mut emitter = Emitter::new(dir, sink, offset_s);
     emitter
         .dir()
@@ -151,9 +159,7 @@ pub fn run_workflow(
     };
     tracker.fill(&mut summary);
     if let Ok(LoopEnd::Completed { evaluation }) = &result {
-        summary.final_success_rate = Some(evaluation.success_rate);
-        summary.final_goal_dist = Some(evaluation.mean_final_goal_dist);
-        summary.final_reach_dist = Some(evaluation.mean_final_reach_dist);
+        set_final(&mut summary, evaluation);
     }
     summary.wall_s = emitter.elapsed_s();
     emitter
@@ -176,12 +182,12 @@ struct Phases<'a> {
     plan: MethodPlan,
     sampler: &'a Sampler,
     control: &'a Control,
-    /// The iteration a resumed run continues after.
+    /// The row whose checkpoint a resumed run continues after.
     resumed_after: Option<usize>,
 }
 
 impl Phases<'_> {
-    /// The LLM phase (once, before the first iteration: a resumed run has
+    /// The LLM phase (once, before row 0: a resumed run has
     /// its transitions in the optimiser's prior already), then the loop.
     fn run<O: TrajectoryOptimizer>(
         &self,
@@ -207,14 +213,14 @@ impl Phases<'_> {
             };
             if !plan.lqr {
                 return Ok(LoopEnd::Completed {
-                    evaluation: batch_stats(std::slice::from_ref(&rollout)),
+                    evaluation: BatchMetrics::of(std::slice::from_ref(&rollout)),
                 });
             }
             optimizer.add_prior_transitions(&transitions(&rollout))?;
             let replays = (wf.lqr.prior_ratio * wf.lqr.samples as f64).round() as usize;
             config.llm_prefix = Some(LlmPrefix::new(&rollout, replays, wf.lqr.after_replay));
         }
-        let first = self.resumed_after.unwrap_or(0) + 1;
+        let first = self.resumed_after.map_or(0, |k| k + 1);
         run_loop(
             &config,
             self.sampler,
@@ -227,25 +233,38 @@ impl Phases<'_> {
     }
 }
 
-/// Follows the iterations for the summary (also across a resume).
+/// The summary's `final_*`: the final controller's evaluation.
+fn set_final(summary: &mut RunSummary, m: &BatchMetrics) {
+    summary.final_success_any = Some(m.success_any);
+    summary.final_success_last = Some(m.success_last);
+    summary.final_goal_dist_last = Some(m.goal_dist_last);
+    summary.final_goal_dist_min = Some(m.goal_dist_min);
+    summary.final_reach_dist_last = Some(m.reach_dist_last);
+    summary.final_reach_dist_min = Some(m.reach_dist_min);
+}
+
+/// Follows the rows for the summary (also across a resume).
 struct Tracker {
     target: f64,
+    /// The last row's k (the final controller's evaluation).
+    last_row: usize,
     completed: usize,
-    last: Option<IterationMetrics>,
+    evaluation: Option<BatchMetrics>,
     best: Option<f64>,
-    first_at_target: Option<usize>,
+    updates_to_target: Option<usize>,
 }
 
 impl Tracker {
-    fn new(target: f64, resumed: Option<&Path>) -> Tracker {
+    fn new(target: f64, last_row: usize, resumed: Option<&Path>) -> Tracker {
         let mut tracker = Tracker {
             target,
+            last_row,
             completed: 0,
-            last: None,
+            evaluation: None,
             best: None,
-            first_at_target: None,
+            updates_to_target: None,
         };
-        // A resumed run counts the iterations already in iterations.csv.
+        // A resumed run counts the rows already in iterations.csv.
         if let Some(root) = resumed {
             for m in RunFiles::new(root).iterations() {
                 tracker.see(&m);
@@ -256,24 +275,25 @@ impl Tracker {
 
     fn see(&mut self, m: &IterationMetrics) {
         self.completed = m.iteration;
-        self.best = Some(
-            self.best
-                .map_or(m.success_rate, |b: f64| b.max(m.success_rate)),
-        );
-        if self.first_at_target.is_none() && m.success_rate >= self.target {
-            self.first_at_target = Some(m.iteration);
+        if m.iteration == self.last_row {
+            self.evaluation = Some(m.batch());
         }
-        self.last = Some(m.clone());
+        // Row 0 is before any update: it counts for neither.
+        if m.iteration == 0 {
+            return;
+        }
+        self.best = Some(self.best.map_or(m.success_any, |b| b.max(m.success_any)));
+        if self.updates_to_target.is_none() && m.success_any >= self.target {
+            self.updates_to_target = Some(m.iteration);
+        }
     }
 
     fn fill(&self, summary: &mut RunSummary) {
         summary.iterations_completed = self.completed;
-        summary.best_success_rate = self.best;
-        summary.first_iteration_at_target = self.first_at_target;
-        if let Some(m) = &self.last {
-            summary.final_success_rate = Some(m.success_rate);
-            summary.final_goal_dist = Some(m.mean_final_goal_dist);
-            summary.final_reach_dist = Some(m.mean_final_reach_dist);
+        summary.best_success_any = self.best;
+        summary.updates_to_target = self.updates_to_target;
+        if let Some(m) = &self.evaluation {
+            set_final(summary, m);
         }
     }
 }

@@ -211,9 +211,12 @@ impl Exec {
             "completed" => {
                 let rate = summary
                     .as_ref()
-                    .and_then(|s| s.get("final_success_rate")?.as_f64())
+                    .and_then(|s| s.get("final_success_any")?.as_f64())
                     .map_or_else(|| "-".into(), |r| format!("{r:.2}"));
-                format!("completed {} in {wall_s:.1} s, success {rate}", run.id)
+                format!(
+                    "completed {} in {wall_s:.1} s, final success_any {rate}",
+                    run.id
+                )
             }
             other => format!(
                 "{other:<9} {} after {wall_s:.1} s ({exit_text}); see {}",

@@ -196,8 +196,10 @@ impl UiState {
             None => t.value(),
         };
         let mut outcome = self.outcome_label().to_owned();
-        if let Some(rate) = self.summary.as_ref().and_then(|s| s.final_success_rate) {
-            outcome.push_str(&format!(" (final success {rate:.2})"));
+        if let Some(s) = &self.summary
+            && let (Some(any), Some(last)) = (s.final_success_any, s.final_success_last)
+        {
+            outcome.push_str(&format!(" (final success any {any:.2} last {last:.2})"));
         }
         let mut second = Vec::new();
         second.extend([Span::styled(self.phase_label(), t.value()), Span::raw("  ")]);
@@ -352,8 +354,8 @@ impl UiState {
             area,
             buf,
             IterationChart {
-                title: " Mean goalDist ",
-                value: |m| m.mean_final_goal_dist,
+                title: " goal_dist_last ",
+                value: |m| m.goal_dist_last,
                 decimals: 4,
                 fixed_top: None,
                 style: self.theme.goal(),
@@ -366,8 +368,8 @@ impl UiState {
             area,
             buf,
             IterationChart {
-                title: " Success rate ",
-                value: |m| m.success_rate,
+                title: " success_any ",
+                value: |m| m.success_any,
                 decimals: 2,
                 fixed_top: Some(1.0),
                 style: self.theme.success(),

@@ -213,7 +213,7 @@ impl UiState {
                 self.samples = *samples;
                 self.run_dir.clone_from(run_dir);
                 if let Some(k) = resumed_after {
-                    // A resumed run continues after iteration k.
+                    // A resumed run continues at the row after k.
                     self.phase = RunPhase::Iteration { iteration: k + 1 };
                 }
             }
@@ -228,6 +228,8 @@ impl UiState {
             } => {
                 self.phase = match (phase, iteration) {
                     (Phase::Llm, _) => RunPhase::Llm { step: *step },
+                    // The last row is the final controller's evaluation.
+                    (Phase::Lqr, Some(i)) if *i == self.iterations_planned => RunPhase::Evaluation,
                     (Phase::Lqr, Some(i)) => RunPhase::Iteration { iteration: *i },
                     (Phase::Lqr, None) => RunPhase::Evaluation,
                 };

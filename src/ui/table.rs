@@ -1,5 +1,7 @@
-//! The iteration table: one row per iteration, its columns fitted to the
-//! width (cost, success rate, goalDist, eta, KL, step multiplier, time split).
+//! The iteration table: one row per row k of `iterations.csv`, its columns
+//! fitted to the width (cost, success_any and success_last, goal_dist_last
+//! and goal_dist_min, eta, KL, step multiplier, time split; the last row,
+//! the final controller, has no update columns).
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::{Constraint, Rect};
@@ -11,8 +13,8 @@ use super::state::{Focus, UiState};
 
 impl UiState {
     /// The richest set of columns that fits `width`: narrow tables round
-    /// the time split, then drop goalDist (it has a chart), then keep only
-    /// the essentials.
+    /// the time split, then drop the goalDist columns (goal_dist_last has a
+    /// chart), then the time split and the update's columns.
     pub(super) fn table_columns(width: u16) -> Vec<Column> {
         use Column::*;
         let sets = [
@@ -20,7 +22,9 @@ impl UiState {
                 It,
                 Cost,
                 Success,
+                SuccessLast,
                 GoalDist,
+                GoalDistMin,
                 Eta,
                 Kl,
                 Step,
@@ -30,19 +34,43 @@ impl UiState {
                 It,
                 Cost,
                 Success,
+                SuccessLast,
+                GoalDist,
+                GoalDistMin,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            vec![
+                It,
+                Cost,
+                Success,
+                SuccessLast,
                 GoalDist,
                 Eta,
                 Kl,
                 Step,
                 Times { digits: 1 },
             ],
-            vec![It, Cost, Success, Eta, Kl, Step, Times { digits: 1 }],
+            vec![
+                It,
+                Cost,
+                Success,
+                SuccessLast,
+                Eta,
+                Kl,
+                Step,
+                Times { digits: 1 },
+            ],
+            vec![It, Cost, Success, SuccessLast, Eta, Kl, Step],
+            vec![It, Cost, Success, SuccessLast, Kl],
             vec![It, Cost, Success, Kl],
         ];
         let fits = |set: &Vec<Column>| Column::row_width(set) <= width;
         sets.iter()
             .find(|set| fits(set))
-            .unwrap_or(&sets[3])
+            .unwrap_or(&sets[sets.len() - 1])
             .clone()
     }
 
@@ -68,7 +96,8 @@ impl UiState {
                 let cells = columns.iter().map(|c| {
                     let cell = Cell::from(c.value(m));
                     match c {
-                        Column::Success if m.success_rate >= 0.9 => cell.style(t.good()),
+                        Column::Success if m.success_any >= 0.9 => cell.style(t.good()),
+                        Column::SuccessLast if m.success_last >= 0.9 => cell.style(t.good()),
                         _ => cell,
                     }
                 });
@@ -102,7 +131,9 @@ pub(super) enum Column {
     It,
     Cost,
     Success,
+    SuccessLast,
     GoalDist,
+    GoalDistMin,
     Eta,
     Kl,
     Step,
@@ -114,8 +145,10 @@ impl Column {
         match self {
             Column::It => " it",
             Column::Cost => "   cost",
-            Column::Success => "succ",
-            Column::GoalDist => "goalDist",
+            Column::Success => "s.any",
+            Column::SuccessLast => "s.last",
+            Column::GoalDist => "gd.last",
+            Column::GoalDistMin => " gd.min",
             Column::Eta => "   eta",
             Column::Kl => "KL/target",
             Column::Step => "step",
@@ -128,8 +161,10 @@ impl Column {
         match self {
             Column::It => 3,
             Column::Cost => 7,
-            Column::Success => 4,
-            Column::GoalDist => 8,
+            Column::Success => 5,
+            Column::SuccessLast => 6,
+            Column::GoalDist => 7,
+            Column::GoalDistMin => 7,
             Column::Eta => 6,
             Column::Kl => 9,
             Column::Step => 4,
@@ -149,8 +184,10 @@ impl Column {
         match self {
             Column::It => format!("{:>3}", m.iteration),
             Column::Cost => fit(m.sample_cost, 1, 7),
-            Column::Success => format!("{:>4.2}", m.success_rate),
-            Column::GoalDist => format!("{:>8.4}", m.mean_final_goal_dist),
+            Column::Success => format!("{:>5.2}", m.success_any),
+            Column::SuccessLast => format!("{:>6.2}", m.success_last),
+            Column::GoalDist => format!("{:>7.4}", m.goal_dist_last),
+            Column::GoalDistMin => format!("{:>7.4}", m.goal_dist_min),
             Column::Eta => format!("{:>6.1e}", m.eta),
             Column::Kl => format!("{:>9}", format!("{:.1}/{:.1}", m.kl, m.kl_target)),
             Column::Step => fit(m.step_mult, 2, 4),

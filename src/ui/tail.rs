@@ -118,10 +118,13 @@ mod tests {
             phase: crate::runner::Phase::Lqr,
             iteration: Some(1),
             rollout: i,
-            success: false,
+            success_any: false,
+            success_last: false,
             first_success_step: None,
-            final_reach_dist: 0.1,
-            final_goal_dist: 0.2,
+            goal_dist_last: 0.2,
+            goal_dist_min: 0.15,
+            reach_dist_last: 0.1,
+            reach_dist_min: 0.05,
             cost: 1.0,
         }
     }
