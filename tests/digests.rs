@@ -18,25 +18,25 @@ const PINNED: [(&str, &[&str], &str, &str); 4] = [
     (
         "button-press-lgc",
         &[],
-        "b4a11afd49733bd5ecb5e16c651fb58aeb2a9d5f28713f6fd9fd604bd7b9d60a",
+        "944e29e64d529010c410a5c5afbed431c474f7250f5c0b1fc4dc2c4e3272c533",
         "c3df836f2ef217f83b0fe04b5bbf24da86884f9e3c3b0a75a4ed8a9798656b47",
     ),
     (
         "drawer-close-lgc",
         &[],
-        "07d2bdef53e019dfd2021adf5ab074004110360d9160af8ab570c83a88e45996",
+        "b10ed4cb18746fa197050c2f5dc4bda24d59be5fd8fb1e6d92dc50dcc565861d",
         "61d900f1e7b53408c4587739d05aa08410e04d2dfc6fa7fc05f8565e7e035763",
     ),
     (
         "window-close-lgc",
         &[],
-        "9e3dbda448c8f46db6566bc669f6d34afab52f6b4f83352dda1a56d68acbd413",
+        "c79df1a6841f3fa95c6d64bb485199a28b808613e4aa309e3b5bae3bcf4ae63f",
         "f30111867ba1ab7c3e7c714361740658146f0e6548b6f014a1ca1be4524437ca",
     ),
     (
         "button-press-crto",
         &["llm.provider=\"scripted\""],
-        "783373119cb05747e8fdadb480c00c029f8c3465c189982b63f3421436e0dac2",
+        "877fc322c944acf5b591629e72d79cd533331e59791cad6a3b32f29c603d891b",
         "800d553b4bafd295777d2ee9a954ea8c00cf204b6d2b35508804400f05dbda59",
     ),
 ];

@@ -149,7 +149,11 @@ fn crto_runs_its_llm_phase_with_the_feedback_provider() {
     assert_eq!(llm.len(), 20);
     assert!(llm.iter().all(|r| r["provider"] == "feedback"));
     let csv = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 2, "a header and one iteration:\n{csv}");
+    assert_eq!(
+        csv.lines().count(),
+        3,
+        "a header, row 0 and row 1 (the final controller):\n{csv}"
+    );
 }
 
 fn reply(messages: &[Message]) -> String {

@@ -113,11 +113,11 @@ fn plot_draws_what_a_killed_run_has_and_says_it_is_partial() {
     let out = tempfile::tempdir().unwrap();
     let titles = plot_and_check(dir, out.path());
     let done = crto::runner::RunFiles::new(dir).iterations().len();
-    assert!((1..10).contains(&done));
+    assert!((1..11).contains(&done));
     for (_, title) in &titles {
         assert!(
             title.contains(&format!(
-                "(partial: {done} of 10 iterations, killed or still running)"
+                "(partial: {done} of 11 rows, killed or still running)"
             )),
             "{title}"
         );
@@ -148,10 +148,10 @@ fn plot_reads_a_run_whose_last_lines_are_cut_short() {
     truncated_copy(&runs().lgc[1], run.path());
     let out = tempfile::tempdir().unwrap();
     let titles = plot_and_check(run.path(), out.path());
-    // The summary line and iteration 2's row are gone: 1 of 2 iterations.
+    // The summary line and row 2's are gone: rows 0 and 1 of 0..=2.
     assert_eq!(titles.len(), 2);
     assert!(
-        titles[1].1.contains("(partial: 1 of 2 iterations"),
+        titles[1].1.contains("(partial: 2 of 3 rows"),
         "{}",
         titles[1].1
     );
@@ -452,7 +452,7 @@ fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
     assert!(w > h && w >= 3 * 300, "{w}x{h}");
     let svg = read(&out.path().join(format!("{FIGURE_STEM}.svg")));
     assert!(svg.contains("<svg"));
-    assert!(svg.contains("button-press: success rate"));
+    assert!(svg.contains("button-press: success_any"));
     assert!(
         svg.contains("2 of them partial"),
         "the title counts the partial runs"

@@ -150,8 +150,8 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
         "crto run",
         "workflow button-press-lgc",
         "Steps",
-        "Mean goalDist",
-        "Success rate",
+        "goal_dist_last",
+        "success_any",
         "Iterations 3/3",
         "LLM exchanges",
         "no LLM phase in this run",
@@ -176,8 +176,8 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
     for panel in [
         "outcome completed",
         "Steps",
-        "Mean goalDist",
-        "Success rate",
+        "goal_dist_last",
+        "success_any",
         "LLM exchanges",
         "q quit",
     ] {
@@ -190,7 +190,7 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
     assert_restored(&tmux);
     let screen = tmux.wait_for("the summary line", |s| s.contains("completed after 3/3"));
     assert!(
-        !screen.contains("Mean goalDist"),
+        !screen.contains("goal_dist_last"),
         "UI left on screen:\n{screen}"
     );
 
@@ -198,7 +198,7 @@ fn crto_run_shows_the_ui_and_q_after_the_end_exits_0() {
     assert_eq!(summary(&dir)["outcome"], "completed");
     assert_eq!(last_event_type(&dir), "run_finished");
     let rows = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();
-    assert_eq!(rows.lines().count(), 4, "a header and 3 rows:\n{rows}");
+    assert_eq!(rows.lines().count(), 5, "a header and rows 0 to 3:\n{rows}");
 
     // `crto view` shows the finished run from its events.jsonl.
     std::fs::remove_file(out.path().join("exit")).unwrap();
