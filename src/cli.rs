@@ -73,7 +73,7 @@ pub struct RunArgs {
     /// Root folder of the run directories (default: the workflow's run.out).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Exit with code 1 when the final success rate is below this.
+    /// Exit with code 1 when the final controller's success_any is below this.
     #[arg(long, value_name = "RATE")]
     pub require_success: Option<f64>,
     /// Continue a stopped run from its last completed iteration.

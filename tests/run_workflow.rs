@@ -347,25 +347,16 @@ fn crto_with_the_scripted_provider_starts_from_the_experts_samples() {
 }
 
 /// A row 0 that is not yet solved, so that reaching 0.8 by row 2 takes the
-/// LGC updates: button-press, CRTO with the scripted expert and one replay
-/// of its steps in five (prior_ratio 0.2), seed 3, where row 0 is at 0.2.
-/// An update that kept the old controller fails this test.
+/// LGC updates: button-press, LGC, seed 3, where row 0 (the initial
+/// controller) solves none of its five rollouts. An update that kept the
+/// old controller fails this test.
 #[test]
-fn crto_reaches_0_8_after_the_updates_from_an_unsolved_row_0() {
+fn the_updates_take_button_press_from_an_unsolved_row_0_to_0_8() {
     let out = tempfile::tempdir().unwrap();
     assert_runs(
         crto()
-            .args(["run", &workflow("button-press-crto"), "--headless"])
-            .args([
-                "--set",
-                "llm.provider=scripted",
-                "--set",
-                "lqr.iterations=2",
-                "--set",
-                "lqr.prior_ratio=0.2",
-                "--set",
-                "seed=3",
-            ])
+            .args(["run", &workflow("button-press-lgc"), "--headless"])
+            .args(["--set", "lqr.iterations=2", "--set", "seed=3"])
             .arg("--out")
             .arg(out.path()),
     );
