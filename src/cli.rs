@@ -73,7 +73,7 @@ pub struct RunArgs {
     /// Root folder of the run directories (default: the workflow's run.out).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Exit with code 1 when the final success rate is below this.
+    /// Exit with code 1 when the final controller's success_any is below this.
     #[arg(long, value_name = "RATE")]
     pub require_success: Option<f64>,
     /// Continue a stopped run from its last completed iteration.
@@ -247,10 +247,10 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
     };
     match summary.outcome {
         RunOutcome::Interrupted => Err(Error::Interrupted),
-        _ => match (args.require_success, summary.final_success_rate) {
+        _ => match (args.require_success, summary.final_success_any) {
             (Some(required), rate) if rate.unwrap_or(0.0) < required => {
                 Err(Error::Failed(format!(
-                    "the final success rate {} is below --require-success {required}",
+                    "the final controller's success_any {} is below --require-success {required}",
                     rate.map_or("-".to_owned(), |r| format!("{r:.2}"))
                 )))
             }
