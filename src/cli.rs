@@ -43,8 +43,9 @@ pub enum Command {
     /// Draw a run's figures (per step, per iteration) as PNG and SVG; several
     /// runs are drawn one line each (the paper's Fig. 3: one LLM per line).
     Plot(PlotArgs),
-    /// Compare runs: per task, each group's mean and spread over seeds
-    /// against the iteration (PNG, SVG), and a markdown table.
+    /// Compare runs: per task, each group's mean and 95 % bootstrap CI over
+    /// seeds against the updates (PNG, SVG), and a markdown table with the
+    /// paired per-seed differences against a baseline group.
     Compare(CompareArgs),
     /// Run a grid of workflows and overrides (--set seed=1,2,3), or an
     /// experiment file; restarting it runs only what is not completed.
@@ -410,8 +411,14 @@ pub struct CompareArgs {
     pub out: PathBuf,
     /// Also group by a resolved workflow key, e.g. --by lqr.prior_ratio
     /// (repeatable).
+    /// Runs that differ in any other result-affecting key are refused.
     #[arg(long = "by", value_name = "KEY")]
     pub by: Vec<String>,
+    /// The group the paired differences are taken against, by its label in
+    /// the table (e.g. "lgc", "crto feedback"); default: each task's lgc
+    /// group.
+    #[arg(long, value_name = "GROUP")]
+    pub baseline: Option<String>,
 }
 
 /// A report error as crto's: exit code 2 for what the user fixes on the
@@ -445,9 +452,13 @@ fn plot_command(args: &PlotArgs, out: &mut dyn Write) -> Result<(), Error> {
 }
 
 fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error> {
-    let report = crate::report::compare::compare(&args.dirs, &args.out, &args.by, &mut |w| {
-        eprintln!("warning: {w}")
-    })
+    let report = crate::report::compare::compare(
+        &args.dirs,
+        &args.out,
+        &args.by,
+        args.baseline.as_deref(),
+        &mut |w| eprintln!("warning: {w}"),
+    )
     .map_err(report_error)?;
     for file in &report.files {
         eprintln!("wrote {}", file.display());

@@ -1,11 +1,10 @@
-//! `crto plot` and `crto compare` end to end: real short runs of the binary
-//! (finished, killed with SIGKILL, cut short by hand), then the figures and
-//! the table made from their run directories.
+//! `crto plot` end to end: real short runs of the binary (finished, killed
+//! with SIGKILL, cut short by hand), then the figures made from their run
+//! directories (`crto compare`: tests/compare.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use crto::report::compare::{FIGURE_STEM, TABLE_FILE};
 use crto::report::plot::{ITERATIONS_STEM, STEPS_STEM, figures, overlay_figures, run_labels};
 use crto::report::runs::RunData;
 use serde_json::Value;
@@ -121,24 +120,6 @@ fn plot_draws_what_a_killed_run_has_and_says_it_is_partial() {
             )),
             "{title}"
         );
-    }
-}
-
-/// A finished run copied with its last lines cut in half, as a kill while
-/// writing leaves them.
-fn truncated_copy(dir: &Path, to: &Path) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_file() {
-            std::fs::copy(&path, to.join(path.file_name().unwrap())).unwrap();
-        }
-    }
-    for file in ["events.jsonl", "iterations.csv"] {
-        let text = read(&to.join(file));
-        let body = text.trim_end_matches('\n');
-        let last = body.rfind('\n').unwrap() + 1;
-        let cut = last + (body.len() - last) / 2;
-        std::fs::write(to.join(file), &text[..cut]).unwrap();
     }
 }
 
@@ -351,143 +332,6 @@ fn plot_labels_runs_by_the_keys_given() {
     );
     assert_eq!(result.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&result.stderr).contains("--label llm.no_such_key"));
-}
-
-#[test]
-fn compare_of_one_run_counts_in_the_singular() {
-    let out = tempfile::tempdir().unwrap();
-    assert_ok(
-        crto()
-            .arg("compare")
-            .arg(&runs().crto)
-            .arg("--out")
-            .arg(out.path()),
-    );
-    let svg = read(&out.path().join(format!("{FIGURE_STEM}.svg")));
-    assert!(
-        svg.contains("crto compare: 1 run, 1 group, 1 task"),
-        "{svg}"
-    );
-}
-
-/// The table's data rows as (task, group, runs, partial, to-target cell).
-fn rows(table: &str) -> Vec<Vec<String>> {
-    table
-        .lines()
-        .skip(2)
-        .take_while(|l| l.starts_with('|'))
-        .map(|l| {
-            l.trim_matches('|')
-                .split('|')
-                .map(|c| c.trim().to_owned())
-                .collect()
-        })
-        .collect()
-}
-
-#[test]
-fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
-    let r = runs();
-    let out = tempfile::tempdir().unwrap();
-    let missing = r.root.join("no-such-run");
-    let not_a_run = tempfile::tempdir().unwrap();
-    let cut = tempfile::tempdir().unwrap();
-    truncated_copy(&r.lgc[1], cut.path());
-    let result = assert_ok(
-        crto()
-            .arg("compare")
-            .arg(&r.root) // the finished runs and (below killed/) the killed one
-            .arg(&missing)
-            .arg(not_a_run.path())
-            .arg(cut.path())
-            .arg("--out")
-            .arg(out.path()),
-    );
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    let warnings: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("warning:"))
-        .collect();
-    assert_eq!(warnings.len(), 2, "{stderr}");
-    assert!(
-        warnings[0].contains(&missing.display().to_string())
-            && warnings[0].contains("does not exist"),
-        "{stderr}"
-    );
-    assert!(
-        warnings[1].contains(&not_a_run.path().display().to_string()),
-        "{stderr}"
-    );
-
-    let table = String::from_utf8(result.stdout).unwrap();
-    assert_eq!(read(&out.path().join(TABLE_FILE)), table);
-    let rows = rows(&table);
-    let summary: Vec<(&str, &str, &str, &str)> = rows
-        .iter()
-        .map(|r| (r[0].as_str(), r[1].as_str(), r[2].as_str(), r[3].as_str()))
-        .collect();
-    // LGC: seeds 1 and 2, the killed seed 3 and the cut copy of seed 2.
-    assert_eq!(
-        summary,
-        [
-            ("button-press", "lcct", "1", "0"),
-            ("button-press", "lgc", "4", "2"),
-            ("button-press", "crto", "1", "0"),
-        ],
-        "{table}"
-    );
-    assert_eq!(rows[0][4], "– (no iterations)");
-    let to_target = &rows[1][4];
-    assert!(
-        to_target.contains("/4 reached") || to_target == "not reached (0/4)",
-        "{to_target}"
-    );
-    // Both partial runs are listed under the table.
-    assert!(table.contains(&r.killed.display().to_string()), "{table}");
-    assert!(table.contains(&cut.path().display().to_string()), "{table}");
-
-    let png = out.path().join(format!("{FIGURE_STEM}.png"));
-    let (w, h) = png_size(&png);
-    // One task: one row of three panels.
-    assert!(w > h && w >= 3 * 300, "{w}x{h}");
-    let svg = read(&out.path().join(format!("{FIGURE_STEM}.svg")));
-    assert!(svg.contains("<svg"));
-    assert!(svg.contains("button-press: success rate"));
-    assert!(
-        svg.contains("2 of them partial"),
-        "the title counts the partial runs"
-    );
-}
-
-#[test]
-fn compare_by_a_workflow_key_splits_the_groups() {
-    let r = runs();
-    let out = tempfile::tempdir().unwrap();
-    let result = assert_ok(
-        crto()
-            .arg("compare")
-            .args(&r.lgc)
-            .arg(&r.crto)
-            .args(["--by", "seed", "--out"])
-            .arg(out.path()),
-    );
-    let table = String::from_utf8(result.stdout).unwrap();
-    let groups: Vec<String> = rows(&table).iter().map(|r| r[1].clone()).collect();
-    assert_eq!(
-        groups,
-        ["lgc seed=1", "lgc seed=2", "crto seed=1"],
-        "{table}"
-    );
-
-    let result = output(
-        crto()
-            .arg("compare")
-            .arg(&r.crto)
-            .args(["--by", "lqr.no_such_key", "--out"])
-            .arg(out.path()),
-    );
-    assert_eq!(result.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&result.stderr).contains("--by lqr.no_such_key"));
 }
 
 #[test]

@@ -94,12 +94,7 @@ pub fn along_trajectory(
     let end = &states[actions.len()];
     let zero = DVector::zeros(nu);
     let mut controller = initial.clone();
-    for (t, (bias, gain)) in controller
-        .bias
-        .iter_mut()
-        .zip(&controller.gain)
-        .enumerate()
-    {
+    for (t, (bias, gain)) in controller.bias.iter_mut().zip(&controller.gain).enumerate() {
         let (x_ref, u_ref) = match actions.get(t) {
             Some(u) => (&states[t], u),
             None => (end, &zero),

@@ -1,36 +1,47 @@
 //! `crto compare DIR...`: the paper's Fig. 4 (and, with `--by
-//! lqr.prior_ratio`, Fig. 5) from many run directories.
+//! lqr.prior_ratio`, Fig. 5) from many run directories, with statistics
+//! over seeds.
 //!
-//! Runs are grouped by task and method, and by the value of each `--by`
-//! workflow key (read from the run's resolved `workflow.toml`). For each
-//! task the figure has one row of three panels, the mean final reachDist,
-//! the mean final goalDist and the success rate against the iteration, with
-//! one line per group: the mean over the group's runs (seeds), and a shaded
-//! band from the minimum to the maximum over them. With three seeds a
-//! min–max band shows every run, where ±1 std would be a poor estimate.
+//! Runs are grouped by task and method, by the LLM for runs with an LLM
+//! phase (its model for an `openai` provider, else the provider; named in
+//! the label where the runs' LLMs differ), and by the value of each `--by`
+//! workflow key (read from the run's resolved `workflow.toml`). Within a
+//! group the runs must agree on every other result-affecting key (see
+//! `compare_pool`): compare refuses to pool them otherwise.
+//!
+//! Every value is a mean over the group's runs (seeds) with its 95 %
+//! percentile-bootstrap confidence interval (`report::stats`). For each
+//! task the figure has one row of three panels, the mean reachDist and
+//! goalDist at the last step and `success_any` against the updates (row 0,
+//! the batch before any update, at x = 0), one line per group and its CI as
+//! a band. The table (`compare_table`) gives the final values, the area
+//! under the success curve, the updates to `success_any` >= 0.9 and the
+//! paired per-seed differences against a baseline group.
 //!
 //! LCCT runs have no iterations. They are drawn as a dashed horizontal line
 //! at the mean of their final values (the LLM phase's last step: reachDist,
 //! goalDist, and success 1 or 0 by whether any step succeeded), with their
-//! min–max band, across the task's iterations, so the LLM alone can be read
-//! against the optimisers; in the table they have no iterations to success.
+//! CI, across the task's iterations, so the LLM alone can be read against
+//! the optimisers; in the table they have no updates to success.
 //!
-//! A partial run (killed, stopped, failed) counts with the iterations it
-//! has: at iteration i the mean is over the runs that reached i. The table
-//! counts partial runs in their own column and lists them under it.
+//! A partial run (killed, stopped, failed) counts with the rows it has: at
+//! row k the figure's mean is over the runs that reached k. The table's
+//! statistics are over the runs with every row; the partial ones are
+//! counted in their own column and listed under it.
 
-use std::collections::BTreeMap;
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+pub use super::compare_figure::figure;
 pub use super::compare_table::table;
-use super::figure::{Figure, LegendEntry, Panel, Series, color};
-use super::plot::ITERATION_QUANTITIES;
-use super::runs::{FinalValues, RunData, load_runs};
-use super::{ReportError, count};
-use crate::runner::IterationMetrics;
+use super::overlay::{provider_label, short_model};
+use super::runs::{RunData, load_runs};
+use super::stats::Bootstrap;
+use super::{ReportError, compare_pool};
+use crate::workflow::Method;
 
-/// The success rate the table's "iterations to success" column waits for.
+/// The success rate the table's "updates to success" columns wait for.
 pub const SUCCESS_TARGET: f64 = 0.9;
 
 /// The file stem of the figure (`compare.png`, `compare.svg`).
@@ -39,82 +50,52 @@ pub const FIGURE_STEM: &str = "compare";
 pub const TABLE_FILE: &str = "table.md";
 /// The default output folder.
 pub const DEFAULT_OUT: &str = "compare";
+/// The method whose group is the paired differences' default baseline.
+pub const DEFAULT_BASELINE: &str = "lgc";
 
-/// Mean and extremes of some values.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Spread {
-    pub mean: f64,
-    pub min: f64,
-    pub max: f64,
-    pub n: usize,
+/// The bootstrap every interval of compare uses (B = 10 000, seed 0, 95 %).
+pub fn bootstrap() -> Bootstrap {
+    Bootstrap::default()
 }
 
-impl Spread {
-    /// `None` for no values.
-    pub fn of(values: &[f64]) -> Option<Spread> {
-        if values.is_empty() {
-            return None;
-        }
-        Some(Spread {
-            mean: values.iter().sum::<f64>() / values.len() as f64,
-            min: values.iter().copied().fold(f64::INFINITY, f64::min),
-            max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            n: values.len(),
+/// The run's `success_any` curve over rows 1..=N (N = its planned
+/// iterations), or `None` when it lacks one of those rows (a partial run)
+/// or has no iterations (LCCT).
+pub fn success_curve(run: &RunData) -> Option<Vec<f64>> {
+    let n = run.iterations_planned;
+    if n == 0 {
+        return None;
+    }
+    (1..=n)
+        .map(|k| {
+            run.iterations
+                .iter()
+                .find(|m| m.iteration == k)
+                .map(|m| m.success_any)
         })
-    }
-
-    /// "0.0042 [0.0033–0.0057]" with `digits` decimals (no range for one value).
-    pub fn format(&self, digits: usize) -> String {
-        if self.n == 1 || self.min == self.max {
-            format!("{:.digits$}", self.mean)
-        } else {
-            format!(
-                "{:.digits$} [{:.digits$}–{:.digits$}]",
-                self.mean, self.min, self.max
-            )
-        }
-    }
-}
-
-/// The updates it took to reach `target`: the first row k >= 1 whose
-/// `success_any` reaches it (row 0, before any update, never counts).
-pub fn iterations_to(rows: &[IterationMetrics], target: f64) -> Option<usize> {
-    rows.iter()
-        .find(|m| m.iteration >= 1 && m.success_any >= target)
-        .map(|m| m.iteration)
-}
-
-/// For each iteration any run has, the spread of `f` over the runs that
-/// have it.
-pub fn per_iteration(
-    runs: &[&[IterationMetrics]],
-    f: fn(&IterationMetrics) -> f64,
-) -> Vec<(usize, Spread)> {
-    let mut by_iteration: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
-    for rows in runs {
-        for m in *rows {
-            by_iteration.entry(m.iteration).or_default().push(f(m));
-        }
-    }
-    by_iteration
-        .into_iter()
-        .filter_map(|(i, v)| Spread::of(&v).map(|s| (i, s)))
         .collect()
 }
 
-/// What groups runs: the method and the `--by` values (the task is the
-/// figure's row).
+/// What groups runs: the method, the LLM and the `--by` values (the task
+/// is the figure's row).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GroupKey {
     pub method: String,
+    /// The LLM of a run with an LLM phase, where the runs' LLMs differ
+    /// ("oracle (privileged positions)", "feedback", "smollm2-135m-instruct").
+    pub llm: Option<String>,
     /// (key, value) for each `--by` key, in the order given.
     pub by: Vec<(String, String)>,
 }
 
 impl GroupKey {
-    /// "crto", or "crto prior_ratio=0.5" (the last part of each key).
+    /// "crto", "crto feedback", or "crto prior_ratio=0.5" (the last part of
+    /// each key).
     pub fn label(&self) -> String {
         let mut label = self.method.clone();
+        if let Some(llm) = &self.llm {
+            let _ = write!(label, " {llm}");
+        }
         for (key, value) in &self.by {
             let short = key.rsplit('.').next().unwrap_or(key);
             let _ = write!(label, " {short}={value}");
@@ -122,9 +103,9 @@ impl GroupKey {
         label
     }
 
-    /// Sorts LCCT, LGC, CRTO in the paper's order, then the `--by` values
-    /// (as numbers where both are).
-    fn order(&self, other: &GroupKey) -> std::cmp::Ordering {
+    /// Sorts LCCT, LGC, CRTO in the paper's order, then the LLMs, then the
+    /// `--by` values (as numbers where both are).
+    pub(super) fn order(&self, other: &GroupKey) -> std::cmp::Ordering {
         let rank = |m: &str| match m {
             "lcct" => 0,
             "lgc" => 1,
@@ -134,6 +115,7 @@ impl GroupKey {
         rank(&self.method)
             .cmp(&rank(&other.method))
             .then_with(|| self.method.cmp(&other.method))
+            .then_with(|| self.llm.cmp(&other.llm))
             .then_with(|| {
                 for ((_, a), (_, b)) in self.by.iter().zip(&other.by) {
                     let o = match (a.parse::<f64>(), b.parse::<f64>()) {
@@ -167,27 +149,49 @@ impl Group<'_> {
         self.runs.iter().filter(|r| r.is_partial()).count()
     }
 
-    pub(super) fn finals(&self, f: fn(&FinalValues) -> f64) -> Option<Spread> {
-        let v: Vec<f64> = self
-            .runs
+    /// `f` of each run's final values, over the runs that have them.
+    pub(super) fn finals(&self, f: fn(&super::runs::FinalValues) -> f64) -> Vec<f64> {
+        self.runs
             .iter()
             .filter_map(|r| r.final_values())
             .map(|v| f(&v))
-            .collect();
-        Spread::of(&v)
+            .collect()
+    }
+
+    /// (seed, success curve) of the runs with every row 1..=N.
+    pub(super) fn curves(&self) -> Vec<(u64, Vec<f64>)> {
+        self.runs
+            .iter()
+            .filter_map(|r| success_curve(r).map(|c| (r.seed, c)))
+            .collect()
     }
 }
 
 /// The value of a `--by` key in a run; "(unset)" where its workflow has none.
 const UNSET: &str = "(unset)";
 
-/// Groups runs by task, method and `--by` values; tasks in name order,
-/// groups in [`GroupKey`] order within a task.
+/// The LLM of a run with an LLM phase, as labels name it.
+fn llm_of(run: &RunData) -> Option<String> {
+    if run.method == Method::Lgc.as_str() {
+        return None;
+    }
+    let provider = run.key("llm.provider").unwrap_or_else(|| UNSET.to_owned());
+    Some(match (provider.as_str(), run.key("llm.model")) {
+        ("openai", Some(model)) => short_model(&model).to_owned(),
+        _ => provider_label(&provider),
+    })
+}
+
+/// Groups runs by task, method, LLM and `--by` values; tasks in name
+/// order, groups in [`GroupKey`] order within a task.
 pub fn group_runs<'a>(runs: &'a [RunData], by: &[String]) -> Vec<Group<'a>> {
+    let llms: BTreeSet<String> = runs.iter().filter_map(llm_of).collect();
+    let name_llm = llms.len() > 1;
     let mut groups: Vec<Group<'a>> = Vec::new();
     for run in runs {
         let key = GroupKey {
             method: run.method.clone(),
+            llm: llm_of(run).filter(|_| name_llm),
             by: by
                 .iter()
                 .map(|k| (k.clone(), run.key(k).unwrap_or_else(|| UNSET.to_owned())))
@@ -220,13 +224,17 @@ pub struct CompareReport {
     pub runs: usize,
 }
 
-/// Reads the runs under `paths`, draws the figure and writes the table into
-/// `out`. Paths that are missing or hold no usable run are reported through
-/// `warn` (one line each) and skipped; with no usable run at all it fails.
+/// Reads the runs under `paths`, checks that each group pools only runs
+/// that differ in their seed, draws the figure and writes the table into
+/// `out`; `baseline` names the group label the paired differences are
+/// taken against (default: the task's `lgc` group). Paths that are missing
+/// or hold no usable run are reported through `warn` (one line each) and
+/// skipped; with no usable run at all it fails.
 pub fn compare(
     paths: &[PathBuf],
     out: &Path,
     by: &[String],
+    baseline: Option<&str>,
     warn: &mut dyn FnMut(&str),
 ) -> Result<CompareReport, ReportError> {
     let runs = load_runs(
@@ -251,9 +259,18 @@ pub fn compare(
         }
     }
     let groups = group_runs(&runs, by);
-    let figure = figure(&groups, runs.len());
+    compare_pool::check_pooled(&groups, by)?;
+    if let Some(label) = baseline
+        && !groups.iter().any(|g| g.key.label() == label)
+    {
+        return Err(ReportError::UnknownBaseline {
+            label: label.to_owned(),
+        });
+    }
+    let boot = bootstrap();
+    let figure = figure(&groups, runs.len(), &boot);
     let mut files = figure.write(out, FIGURE_STEM)?;
-    let table = table(&groups);
+    let table = table(&groups, baseline, &boot);
     let table_path = out.join(TABLE_FILE);
     std::fs::write(&table_path, &table).map_err(|source| ReportError::Io {
         action: "write",
@@ -268,126 +285,16 @@ pub fn compare(
     })
 }
 
-/// For each of the per-iteration quantities (in
-/// [`ITERATION_QUANTITIES`]' order), the same quantity among a run's final
-/// values (what an LCCT run's reference line shows).
-const FINAL_OF: [fn(&FinalValues) -> f64; 3] = [
-    |v| v.reach_dist_last,
-    |v| v.goal_dist_last,
-    |v| v.success_any,
-];
-
-/// The figure: one row per task, one line (and band) per group; a group's
-/// colour is the same in every row.
-pub fn figure(groups: &[Group], runs: usize) -> Figure {
-    let mut labels: Vec<(GroupKey, bool)> = Vec::new();
-    for g in groups {
-        if !labels.iter().any(|(k, _)| *k == g.key) {
-            labels.push((g.key.clone(), g.without_iterations()));
-        }
-    }
-    labels.sort_by(|a, b| a.0.order(&b.0));
-    let color_of = |key: &GroupKey| color(labels.iter().position(|(k, _)| k == key).unwrap_or(0));
-    let mut tasks: Vec<&str> = groups.iter().map(|g| g.task.as_str()).collect();
-    tasks.dedup();
-    let mut panels = Vec::new();
-    for task in &tasks {
-        let in_task: Vec<&Group> = groups.iter().filter(|g| g.task == *task).collect();
-        let last = in_task
-            .iter()
-            .flat_map(|g| {
-                g.runs
-                    .iter()
-                    .flat_map(|r| r.iterations.iter().map(|m| m.iteration))
-            })
-            .max()
-            .unwrap_or(1)
-            .max(1);
-        for (q, of_final) in ITERATION_QUANTITIES.iter().zip(FINAL_OF) {
-            let series = in_task
-                .iter()
-                .filter_map(|g| {
-                    let color = color_of(&g.key);
-                    if g.without_iterations() {
-                        // LCCT: its final value across the task's iterations.
-                        let s = g.finals(of_final)?;
-                        let xs = [1.0, last as f64];
-                        return Some(Series {
-                            color,
-                            line: xs.iter().map(|&x| (x, s.mean)).collect(),
-                            band: xs.iter().map(|&x| (x, s.min, s.max)).collect(),
-                            dashed: true,
-                            markers: false,
-                        });
-                    }
-                    let rows: Vec<&[IterationMetrics]> =
-                        g.runs.iter().map(|r| r.iterations.as_slice()).collect();
-                    let points = per_iteration(&rows, q.of);
-                    Some(Series {
-                        color,
-                        line: points.iter().map(|(i, s)| (*i as f64, s.mean)).collect(),
-                        band: points
-                            .iter()
-                            .map(|(i, s)| (*i as f64, s.min, s.max))
-                            .collect(),
-                        dashed: false,
-                        markers: true,
-                    })
-                })
-                .collect();
-            panels.push(Panel {
-                title: format!("{task}: {}", q.name),
-                x_label: "iteration".to_owned(),
-                y_label: q.y_label.to_owned(),
-                series,
-                y_range: q.y_range,
-            });
-        }
-    }
-    let legend = labels
-        .iter()
-        .map(|(key, without)| LegendEntry {
-            label: if *without {
-                format!("{} (no iterations: final value)", key.label())
-            } else {
-                key.label()
-            },
-            color: color_of(key),
-            dashed: *without,
-        })
-        .collect();
-    let partial: usize = groups.iter().map(Group::partial).sum();
-    let partial_note = if partial > 0 {
-        format!(", {partial} of them partial")
-    } else {
-        String::new()
-    };
-    Figure {
-        title: format!(
-            "crto compare: {}{partial_note}, {}, {}",
-            count(runs, "run"),
-            count(labels.len(), "group"),
-            count(tasks.len(), "task")
-        ),
-        columns: 3,
-        panels,
-        legend,
-        caption: Some(
-            "line: mean over the group's runs (seeds) at each iteration; band: min–max over them; dashed: LCCT, the LLM phase's final value"
-                .to_owned(),
-        ),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runner::{RunOutcome, RunSummary};
+    use crate::runner::{IterationMetrics, RunOutcome, RunSummary};
 
     fn row(iteration: usize, success_rate: f64, goal: f64) -> IterationMetrics {
         let mut m = IterationMetrics::from_rows(&[0.0; 13], None).unwrap();
         m.iteration = iteration;
         m.success_any = success_rate;
+        m.success_last = success_rate / 2.0;
         m.goal_dist_last = goal;
         m
     }
@@ -400,7 +307,7 @@ mod tests {
         rows: Vec<IterationMetrics>,
     ) -> RunData {
         let workflow: toml::Table = format!(
-            "name = \"{task}-{method}\"\nmethod = \"{method}\"\nseed = {seed}\n[task]\nkind = \"{task}\"\n[lqr]\nprior_ratio = {prior:?}\niterations = 3\n"
+            "name = \"{task}-{method}\"\nmethod = \"{method}\"\nseed = {seed}\n[task]\nkind = \"{task}\"\n[lqr]\nprior_ratio = {prior:?}\niterations = 3\n[llm]\nprovider = \"oracle\"\n"
         )
         .parse()
         .unwrap();
@@ -438,50 +345,35 @@ mod tests {
         }
     }
 
-    #[test]
-    fn spread_is_mean_min_max() {
-        let s = Spread::of(&[1.0, 2.0, 6.0]).unwrap();
-        assert_eq!((s.mean, s.min, s.max, s.n), (3.0, 1.0, 6.0, 3));
-        assert_eq!(s.format(1), "3.0 [1.0–6.0]");
-        assert_eq!(Spread::of(&[0.5]).unwrap().format(2), "0.50");
-        assert!(Spread::of(&[]).is_none());
+    /// Rows 0..=3 with these success rates and goalDists.
+    fn rows(success: [f64; 4], goal: [f64; 4]) -> Vec<IterationMetrics> {
+        (0..4).map(|k| row(k, success[k], goal[k])).collect()
     }
 
     #[test]
-    fn iterations_to_target_is_the_first_row_after_an_update_at_or_above_it() {
-        // Row 0 (before any update) at 1.0 does not count.
-        let rows = vec![
-            row(0, 1.0, 0.1),
-            row(1, 0.2, 0.1),
-            row(2, 0.9, 0.1),
-            row(3, 1.0, 0.1),
-        ];
-        assert_eq!(iterations_to(&rows, 0.9), Some(2));
-        assert_eq!(iterations_to(&rows, 1.0), Some(3));
-        assert_eq!(iterations_to(&rows[..2], 0.9), None);
-        assert_eq!(iterations_to(&[], 0.9), None);
-    }
-
-    #[test]
-    fn per_iteration_spreads_over_the_runs_that_have_the_iteration() {
-        let a = vec![row(1, 0.0, 0.3), row(2, 0.5, 0.1)];
-        let b = vec![row(1, 1.0, 0.1)]; // partial: one iteration
-        let s = per_iteration(&[&a, &b], |m| m.goal_dist_last);
-        assert_eq!(s.len(), 2);
-        assert_eq!(s[0].0, 1);
-        assert!((s[0].1.mean - 0.2).abs() < 1e-12);
-        assert_eq!((s[0].1.min, s[0].1.max, s[0].1.n), (0.1, 0.3, 2));
-        assert_eq!((s[1].0, s[1].1.mean, s[1].1.n), (2, 0.1, 1));
+    fn the_success_curve_is_rows_1_to_n_and_needs_every_one() {
+        let r = run(
+            "lgc",
+            "button-press",
+            1,
+            1.0,
+            rows([1.0, 0.2, 0.4, 0.9], [0.0; 4]),
+        );
+        assert_eq!(success_curve(&r), Some(vec![0.2, 0.4, 0.9]));
+        let mut cut = r.clone();
+        cut.iterations.truncate(3);
+        assert_eq!(success_curve(&cut), None);
     }
 
     #[test]
     fn groups_by_task_method_and_key_in_the_papers_order() {
+        let r = || rows([0.0; 4], [0.0; 4]);
         let runs = vec![
-            run("crto", "button-press", 1, 0.5, vec![row(1, 1.0, 0.0)]),
-            run("lgc", "button-press", 1, 1.0, vec![row(1, 0.0, 0.0)]),
-            run("crto", "button-press", 2, 0.5, vec![row(1, 1.0, 0.0)]),
-            run("crto", "button-press", 1, 0.25, vec![row(1, 1.0, 0.0)]),
-            run("lgc", "drawer-close", 1, 1.0, vec![row(1, 0.0, 0.0)]),
+            run("crto", "button-press", 1, 0.5, r()),
+            run("lgc", "button-press", 1, 1.0, r()),
+            run("crto", "button-press", 2, 0.5, r()),
+            run("crto", "button-press", 1, 0.25, r()),
+            run("lgc", "drawer-close", 1, 1.0, r()),
         ];
         let by = ["lqr.prior_ratio".to_owned()];
         let groups = group_runs(&runs, &by);
@@ -508,72 +400,172 @@ mod tests {
     }
 
     #[test]
-    fn the_table_counts_runs_partial_runs_and_runs_that_never_reach_the_target() {
-        // Killed after row 1: no final summary, and no final values (row
-        // 3, the final controller, never ran).
+    fn groups_name_the_llm_where_the_runs_llms_differ() {
+        let r = || rows([0.0; 4], [0.0; 4]);
+        let mut feedback = run("crto", "button-press", 1, 1.0, r());
+        feedback.workflow["llm"]
+            .as_table_mut()
+            .unwrap()
+            .insert("provider".into(), toml::Value::String("feedback".into()));
+        let mut model = run("crto", "button-press", 1, 1.0, r());
+        model.workflow["llm"]
+            .as_table_mut()
+            .unwrap()
+            .insert("provider".into(), toml::Value::String("openai".into()));
+        model.workflow["llm"].as_table_mut().unwrap().insert(
+            "model".into(),
+            toml::Value::String("m/smollm2-135m-instruct.gguf".into()),
+        );
+        let runs = vec![
+            run("lgc", "button-press", 1, 1.0, r()),
+            run("crto", "button-press", 1, 1.0, r()),
+            feedback,
+            model,
+        ];
+        let labels: Vec<String> = group_runs(&runs, &[])
+            .iter()
+            .map(|g| g.key.label())
+            .collect();
+        assert_eq!(
+            labels,
+            [
+                "lgc",
+                "crto feedback",
+                "crto oracle (privileged positions)",
+                "crto smollm2-135m-instruct"
+            ]
+        );
+    }
+
+    /// The data rows of a table, cells trimmed.
+    fn cells(t: &str, header: &str) -> Vec<Vec<String>> {
+        t.lines()
+            .skip_while(|l| !l.starts_with(header))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| {
+                l.trim_matches('|')
+                    .split('|')
+                    .map(|c| c.trim().to_owned())
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_table_matches_a_hand_computation_on_two_seeds() {
+        // Two seeds each: every bootstrap interval of two values x <= y is
+        // [x, y] (the resample means x, (x+y)/2, y have probabilities 1/4,
+        // 1/2, 1/4), so the table can be computed by hand.
+        let runs = vec![
+            // AUC (0.4+0.6+1)/3 = 2/3, updates 3; final 1.0, goal 0.01.
+            run(
+                "lgc",
+                "button-press",
+                1,
+                1.0,
+                rows([0.0, 0.4, 0.6, 1.0], [0.3, 0.1, 0.05, 0.01]),
+            ),
+            // AUC 0.4, never (3+1 = 4); final 0.6, goal 0.03.
+            run(
+                "lgc",
+                "button-press",
+                2,
+                1.0,
+                rows([0.0, 0.2, 0.4, 0.6], [0.3, 0.1, 0.05, 0.03]),
+            ),
+            // AUC 1, updates 1.
+            run(
+                "crto",
+                "button-press",
+                1,
+                1.0,
+                rows([1.0, 1.0, 1.0, 1.0], [0.0; 4]),
+            ),
+            // AUC 0.9, updates 2.
+            run(
+                "crto",
+                "button-press",
+                2,
+                1.0,
+                rows([1.0, 0.7, 1.0, 1.0], [0.0; 4]),
+            ),
+        ];
+        let groups = group_runs(&runs, &[]);
+        let t = table(&groups, None, &bootstrap());
+        let main = cells(&t, "| task | group |");
+        assert_eq!(
+            main[0],
+            [
+                "button-press",
+                "lgc",
+                "2",
+                "0",
+                "2",
+                "0.800 [0.600, 1.000]",
+                "0.400 [0.300, 0.500]",
+                "0.0200 [0.0100, 0.0300]",
+                "0.533 [0.400, 0.667]",
+                "3.00 [3.00, 3.00] (1/2 reached)",
+                "3.50 [3.00, 4.00]",
+            ],
+            "{t}"
+        );
+        assert_eq!(main[1][8], "0.950 [0.900, 1.000]", "{t}");
+        assert_eq!(main[1][9], "1.50 [1.00, 2.00] (2/2 reached)", "{t}");
+        assert_eq!(main[1][10], "1.50 [1.00, 2.00]", "{t}");
+        let paired = cells(&t, "| task | group | baseline |");
+        // Updates: 1 - 3 = -2 and 2 - 4 = -2; AUC: 1/3 and 0.5.
+        assert_eq!(
+            paired,
+            [[
+                "button-press",
+                "crto",
+                "lgc",
+                "2",
+                "-2.000 [-2.000, -2.000]",
+                "0.417 [0.333, 0.500]",
+                "fewer updates (CI excludes 0); higher AUC (CI excludes 0)",
+            ]],
+            "{t}"
+        );
+        // Against crto as the baseline, lgc needs more updates.
+        let t = table(&groups, Some("crto"), &bootstrap());
+        let paired = cells(&t, "| task | group | baseline |");
+        assert_eq!(paired[0][4], "2.000 [2.000, 2.000]", "{t}");
+        assert!(paired[0][6].starts_with("more updates"), "{t}");
+    }
+
+    #[test]
+    fn the_table_counts_partial_runs_and_leaves_them_out_of_the_statistics() {
+        // Killed after row 1: no final summary, no row 3.
         let mut partial = run(
             "lgc",
             "button-press",
             3,
             1.0,
-            vec![row(0, 0.0, 0.06), row(1, 0.2, 0.05)],
+            vec![row(0, 0.0, 0.06), row(1, 1.0, 0.05)],
         );
         partial.summary = None;
-        // Row 0 (before any update) at 1.0 never counts as reaching 0.9.
         let runs = vec![
             run(
                 "lgc",
                 "button-press",
                 1,
                 1.0,
-                vec![
-                    row(0, 1.0, 0.3),
-                    row(1, 0.2, 0.04),
-                    row(2, 0.9, 0.02),
-                    row(3, 1.0, 0.01),
-                ],
-            ),
-            run(
-                "lgc",
-                "button-press",
-                2,
-                1.0,
-                vec![
-                    row(0, 0.0, 0.3),
-                    row(1, 0.2, 0.04),
-                    row(2, 0.4, 0.02),
-                    row(3, 0.8, 0.03),
-                ],
+                rows([1.0, 0.2, 0.9, 1.0], [0.3, 0.04, 0.02, 0.01]),
             ),
             partial,
-            run(
-                "crto",
-                "button-press",
-                1,
-                1.0,
-                vec![
-                    row(0, 1.0, 0.5),
-                    row(1, 0.0, 0.5),
-                    row(2, 0.0, 0.5),
-                    row(3, 0.0, 0.5),
-                ],
-            ),
         ];
-        let groups = group_runs(&runs, &[]);
-        let t = table(&groups);
-        let lines: Vec<&str> = t.lines().collect();
+        let t = table(&group_runs(&runs, &[]), None, &bootstrap());
+        let main = cells(&t, "| task | group |");
+        assert_eq!(&main[0][2..5], ["2", "1", "1"], "{t}");
+        assert_eq!(main[0][9], "2.00 [2.00, 2.00] (1/1 reached)", "{t}");
+        assert!(t.contains("runs/button-press-lgc/s3: 2 of 4 rows"), "{t}");
+        // No baseline besides lgc itself: no paired row.
         assert!(
-            lines[0].starts_with("| task | group | runs | partial |"),
+            t.contains("no task has a lgc group and another group"),
             "{t}"
-        );
-        assert_eq!(
-            lines[2],
-            "| button-press | lgc | 3 | 1 | 2.0 (1/3 reached, not reached by 2) | 0.0200 [0.0100–0.0300] | 0.90 [0.80–1.00] |",
-            "{t}"
-        );
-        assert_eq!(
-            lines[3],
-            "| button-press | crto | 1 | 0 | not reached (0/1) | 0.5000 | 0.00 |"
         );
     }
 }

@@ -4,6 +4,8 @@
 //! directories.
 
 pub mod compare;
+mod compare_figure;
+mod compare_pool;
 mod compare_table;
 pub mod figure;
 pub mod headless;
@@ -47,6 +49,12 @@ pub enum ReportError {
         "{flag} {key}: no run's workflow.toml sets this key; name a resolved workflow key such as lqr.prior_ratio or llm.model (crto check --print FILE lists them)"
     )]
     UnknownKey { flag: &'static str, key: String },
+    #[error("{0}")]
+    Mixed(Box<MixedRuns>),
+    #[error(
+        "--baseline {label}: no group on any task has this label; name a group as the table's group column shows it, e.g. --baseline lgc"
+    )]
+    UnknownBaseline { label: String },
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
         action: &'static str,
@@ -55,6 +63,23 @@ pub enum ReportError {
     },
     #[error("cannot draw {}: {message}", path.display())]
     Draw { path: PathBuf, message: String },
+}
+
+/// Two runs of one group that differ in a result-affecting key.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "cannot pool the runs of group \"{group}\" on {task}: they differ in {key} ({} in {}, {} in {}){}; a mean over seeds is only one over runs that differ in nothing but their seed. Compare them side by side with --by {key}, or pass only the runs that belong together",
+    values[0], dirs[0].display(), values[1], dirs[1].display(),
+    if others.is_empty() { String::new() } else { format!(", and also in {}", others.join(", ")) }
+)]
+pub struct MixedRuns {
+    pub task: String,
+    pub group: String,
+    pub key: String,
+    pub values: [String; 2],
+    pub dirs: [PathBuf; 2],
+    /// Further keys the two runs differ in.
+    pub others: Vec<String>,
 }
 
 /// "1 run", "2 runs": `n` and the noun, plural unless `n` is 1.

@@ -55,7 +55,8 @@ pub use exec::IndexLine;
 use exec::{Exec, STOP, Tally, install_ctrl_c};
 use experiment::Experiment;
 use grid::{Assignment, Axis};
-use state::{RESULT_NEUTRAL_KEYS, check_run_record};
+pub use state::RESULT_NEUTRAL_KEYS;
+use state::check_run_record;
 pub use state::{RunState, run_state};
 
 /// The index of a sweep's runs, in the sweep's out (see [`index_file`]).

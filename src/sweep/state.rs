@@ -104,8 +104,9 @@ pub(super) fn check_run_record(run: &SweepRun) -> Result<(), Error> {
 }
 
 /// Keys that say where and how fast a run runs, not what it computes: a
-/// restart may change them (another LLM host, another thread count).
-pub(super) const RESULT_NEUTRAL_KEYS: [&str; 6] = [
+/// restart may change them (another LLM host, another thread count), and
+/// `crto compare` pools runs that differ in them.
+pub const RESULT_NEUTRAL_KEYS: [&str; 6] = [
     "run.threads",
     "run.out",
     "llm.base_url",

@@ -134,3 +134,21 @@ pub fn png_size(path: &Path) -> (u32, u32) {
 pub fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// A finished run copied with its last lines cut in half, as a kill while
+/// writing leaves them.
+pub fn truncated_copy(dir: &Path, to: &Path) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            std::fs::copy(&path, to.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    for file in ["events.jsonl", "iterations.csv"] {
+        let text = read(&to.join(file));
+        let body = text.trim_end_matches('\n');
+        let last = body.rfind('\n').unwrap() + 1;
+        let cut = last + (body.len() - last) / 2;
+        std::fs::write(to.join(file), &text[..cut]).unwrap();
+    }
+}
