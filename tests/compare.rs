@@ -144,7 +144,7 @@ fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
     // The bands are CIs and the legend says over how many seeds.
     assert!(svg.contains("mean and 95 % bootstrap CI over the seeds"));
     assert!(svg.contains("lgc iterations=2 (mean and 95 % CI over 3 seeds)"));
-    assert!(svg.contains("x = 0: row 0, the batch before any update"));
+    assert!(svg.contains("grey strip at x = 0: row 0, the batch before any update"));
 }
 
 /// The paired differences' data rows.

@@ -116,7 +116,7 @@ fn plot_draws_what_a_killed_run_has_and_says_it_is_partial() {
     for (_, title) in &titles {
         assert!(
             title.contains(&format!(
-                "(partial: {done} of 10 iterations, killed or still running)"
+                "(partial: {done} of 11 rows, killed or still running)"
             )),
             "{title}"
         );
@@ -129,10 +129,10 @@ fn plot_reads_a_run_whose_last_lines_are_cut_short() {
     truncated_copy(&runs().lgc[1], run.path());
     let out = tempfile::tempdir().unwrap();
     let titles = plot_and_check(run.path(), out.path());
-    // The summary line and iteration 2's row are gone: 1 of 2 iterations.
+    // The summary line and row 2 are gone: 2 of rows 0..=2.
     assert_eq!(titles.len(), 2);
     assert!(
-        titles[1].1.contains("(partial: 1 of 2 iterations"),
+        titles[1].1.contains("(partial: 2 of 3 rows"),
         "{}",
         titles[1].1
     );
@@ -231,18 +231,21 @@ fn plot_of_two_runs_draws_one_line_each_labelled_by_method_and_llm() {
         out.path(),
         &[STEPS_STEM, ITERATIONS_STEM],
     );
-    // Both scripted, seed 1: the methods tell them apart.
+    // Both the oracle, seed 1: the methods tell them apart.
     let (steps, iterations) = (&svgs[0].1, &svgs[1].1);
-    assert!(steps.contains("lcct scripted"), "{steps}");
-    assert!(steps.contains("crto scripted"));
+    assert!(
+        steps.contains("lcct oracle (privileged positions)"),
+        "{steps}"
+    );
+    assert!(steps.contains("crto oracle (privileged positions)"));
     assert!(steps.contains("crto plot: 2 runs on button-press"));
     assert!(steps.contains("per step of the LLM phase of each run"));
     assert!(steps.contains("reachDist on button-press"));
     // Two panels a row, a legend row under them.
     assert_eq!(png_size(&want[0]), (2 * 520, 64 + 2 * 380 + 26 + 12));
     // LCCT has no iterations: only CRTO is drawn per iteration.
-    assert!(iterations.contains("crto scripted"));
-    assert!(!iterations.contains("lcct scripted"));
+    assert!(iterations.contains("crto oracle (privileged positions)"));
+    assert!(!iterations.contains("lcct oracle (privileged positions)"));
     assert!(iterations.contains("crto plot: 1 run on button-press"));
     assert!(iterations.contains("1 run without iterations not drawn"));
 }

@@ -22,7 +22,7 @@ const FINAL_OF: [fn(&FinalValues) -> f64; 3] = [
 ];
 
 /// The caption under the legend: what the lines, bands and x = 0 are.
-pub const CAPTION: &str = "line: mean over the group's runs (seeds) after k updates; band: its 95 % bootstrap CI; x = 0: row 0, the batch before any update; dashed: LCCT, the LLM phase's final value";
+pub const CAPTION: &str = "line: mean over the group's runs (seeds) after k updates; band: its 95 % bootstrap CI; grey strip at x = 0: row 0, the batch before any update; dashed: LCCT, the LLM phase's final value";
 
 /// For each row any run has, the mean of `f` over the runs that have it
 /// and its bootstrap interval.
@@ -41,6 +41,42 @@ pub fn per_iteration(
         .into_iter()
         .filter_map(|(i, v)| mean_ci(&v, boot).ok().map(|e| (i, e)))
         .collect()
+}
+
+/// The grey of the strip that marks row 0.
+const ROW_0_GREY: plotters::style::RGBColor = plotters::style::RGBColor(120, 120, 120);
+
+/// `series` behind a grey strip over x in [0, 0.5] where a series has row
+/// 0, so the batch before any update reads apart from the rows after an
+/// update. The strip spans the panel's y range (or the data's), so it
+/// changes no axis.
+fn with_row_0_strip(series: Vec<Series>, y_range: Option<(f64, f64)>) -> Vec<Series> {
+    if !series.iter().any(|s| s.line.iter().any(|p| p.0 == 0.0)) {
+        return series;
+    }
+    let ys = series.iter().flat_map(|s| {
+        s.line
+            .iter()
+            .map(|p| p.1)
+            .chain(s.band.iter().flat_map(|b| [b.1, b.2]))
+    });
+    let (lo, hi) = y_range.unwrap_or_else(|| {
+        ys.filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return series;
+    }
+    let strip = Series {
+        color: ROW_0_GREY,
+        line: Vec::new(),
+        band: vec![(0.0, lo, hi), (0.5, lo, hi)],
+        dashed: false,
+        markers: false,
+    };
+    std::iter::once(strip).chain(series).collect()
 }
 
 /// "5 seeds", or "3–5 seeds" where the group's size differs by task.
@@ -115,6 +151,7 @@ pub fn figure(groups: &[Group], runs: usize, boot: &Bootstrap) -> Figure {
                     })
                 })
                 .collect();
+            let series = with_row_0_strip(series, q.y_range);
             panels.push(Panel {
                 title: format!("{task}: {}", q.name),
                 x_label: "updates (0: before any update)".to_owned(),
