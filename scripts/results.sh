@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# Regenerates the README's Results (docs/results/): the paper's Fig. 4 and
-# Fig. 5 as sweeps with the scripted provider (no network), and Fig. 3 (LCCT
-# on button-press, 20 steps) with the local LLM beside the scripted expert.
+# Regenerates the README's Results (docs/results/). Settings were chosen on
+# the tuning seeds 1-5 (the ablation rows, run here again); everything
+# else is reported on the evaluation seeds 101-110:
+# - Fig. 4: LGC alone, CRTO with the local LLM (SmolLM2-135M), CRTO with
+#   the feedback stand-in and with the oracle, and LCCT with both;
+# - Fig. 5: the prior-ratio sweep;
+# - Fig. 3: LCCT on button-press for 20 steps, the three providers.
 # The runs go to runs/results/ (RESULTS_RUNS to change it); a second start
-# skips the runs already completed. About 2 minutes on 2 cores, plus about
-# 2 for the 20 LLM calls of Fig. 3.
+# skips the runs already completed. On 2 cores: about 25 minutes without
+# the LLM, plus about 40 for CRTO's 600 local LLM calls.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
@@ -13,15 +17,28 @@ crto=target/release/crto
 runs=${RESULTS_RUNS:-runs/results}
 out=docs/results
 
-"$crto" sweep workflows/experiments/fig4.toml --set llm.provider=scripted --jobs 2 --out "$runs/fig4"
-"$crto" sweep workflows/experiments/fig5.toml --set llm.provider=scripted --jobs 2 --out "$runs/fig5"
-"$crto" compare "$runs/fig4" --out "$out/fig4"
+# No network: the oracle and the feedback provider.
+"$crto" sweep workflows/experiments/fig4-providers.toml --jobs 2 --out "$runs/fig4-providers"
+"$crto" sweep workflows/experiments/fig5.toml --jobs 2 --out "$runs/fig5"
+for e in ablation ablation-weight ablation-h60; do
+  "$crto" sweep "workflows/experiments/$e.toml" --jobs 2 --out "$runs/$e"
+done
+# LGC alone and CRTO with the local LLM server.
+bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
+
+"$crto" compare "$runs/fig4" "$runs/fig4-providers" --by llm.provider --out "$out/fig4"
 "$crto" compare "$runs/fig5" --by lqr.prior_ratio --out "$out/fig5"
+"$crto" compare "$runs/ablation" "$runs/ablation-weight" "$runs/ablation-h60" \
+    --by lqr.init_around --by lqr.prior_ratio --by lqr.llm_prior_weight --by llm.steps \
+    --by llm.memory --out "$out/ablation"
 
 # Fig. 3: the LLM alone for 20 steps (with the whole history, which fits
-# the local model's 8k context), the local model and the scripted expert.
-"$crto" sweep workflows/button-press-lcct.toml --set task.horizon=20 \
-    --set llm.memory=all --set llm.provider=scripted --out "$runs/fig3-scripted"
+# the local model's 8k context): the local model, the feedback stand-in
+# and the oracle.
+for provider in oracle feedback; do
+  "$crto" sweep workflows/button-press-lcct.toml --set task.horizon=20 \
+      --set llm.memory=all --set llm.provider=$provider --out "$runs/fig3-$provider"
+done
 bash scripts/llm-server.sh with "$crto" sweep workflows/button-press-lcct.toml \
     --set task.horizon=20 --set llm.memory=all --out "$runs/fig3-local"
-"$crto" plot "$runs/fig3-scripted" "$runs/fig3-local" --out "$out/fig3"
+"$crto" plot "$runs/fig3-oracle" "$runs/fig3-feedback" "$runs/fig3-local" --out "$out/fig3"
