@@ -26,7 +26,7 @@ done
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 
-"$crto" compare "$runs/fig4" "$runs/fig4-providers" --by llm.provider --out "$out/fig4"
+"$crto" compare "$runs/fig4" "$runs/fig4-providers" --out "$out/fig4"
 "$crto" compare "$runs/fig5" --by lqr.prior_ratio --out "$out/fig5"
 "$crto" compare "$runs/ablation" "$runs/ablation-weight" "$runs/ablation-h60" \
     --by lqr.init_around --by lqr.prior_ratio --by lqr.llm_prior_weight --by llm.steps \
