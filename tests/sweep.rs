@@ -113,21 +113,23 @@ fn ids_are_stable_readable_folder_names() {
 }
 
 #[test]
-fn fig4_expands_to_27_runs_in_workflow_then_seed_order() {
+fn fig4_expands_to_60_runs_lgc_first_then_seed_order() {
     let exp = Experiment::read(&repo("workflows/experiments/fig4.toml")).unwrap();
     let plan = sweep::plan(&exp, &[], None).unwrap();
     assert_eq!(plan.name, "fig4");
-    assert_eq!(plan.runs.len(), 27);
-    assert_eq!(plan.runs[0].id, "button-press-lgc/seed=1");
-    assert_eq!(plan.runs[4].id, "button-press-crto/seed=2");
-    assert_eq!(plan.runs[26].id, "window-close-lcct/seed=3");
+    assert_eq!(plan.runs.len(), 60);
+    // The evaluation seeds, LGC's 30 network-free runs before CRTO's.
+    assert_eq!(plan.runs[0].id, "button-press-lgc/seed=101");
+    assert_eq!(plan.runs[11].id, "drawer-close-lgc/seed=102");
+    assert_eq!(plan.runs[30].id, "button-press-crto/seed=101");
+    assert_eq!(plan.runs[59].id, "drawer-close-crto/seed=110");
     assert!(
-        plan.runs[4]
+        plan.runs[31]
             .dir
-            .ends_with("runs/sweeps/fig4/button-press-crto/seed=2")
+            .ends_with("runs/sweeps/fig4/button-press-crto/seed=102")
     );
     let ids: HashSet<&str> = plan.runs.iter().map(|r| r.id.as_str()).collect();
-    assert_eq!(ids.len(), 27);
+    assert_eq!(ids.len(), 60);
     for (i, run) in plan.runs.iter().enumerate() {
         assert_eq!(run.index, i);
         assert!(run.workflow.is_file(), "{}", run.workflow.display());
@@ -148,27 +150,40 @@ fn command_line_sets_replace_extend_or_fix_the_grid() {
     );
     // Another key with several values: swept too, last.
     let plan = sweep::plan(&exp, &["lqr.iterations=1,2".into()], None).unwrap();
-    assert_eq!(plan.runs.len(), 30);
+    assert_eq!(plan.runs.len(), 100);
     assert_eq!(
         plan.runs[1].id,
-        "button-press-crto/lqr.prior_ratio=0.0,seed=1,lqr.iterations=2"
+        "button-press-crto/lqr.prior_ratio=0.0,seed=101,lqr.iterations=2"
     );
     // One value: a fixed override, in every run's --set but not in its id.
-    let plan = sweep::plan(&exp, &["llm.provider=\"scripted\"".into()], None).unwrap();
-    assert_eq!(plan.runs.len(), 15);
+    let plan = sweep::plan(&exp, &["llm.provider=\"feedback\"".into()], None).unwrap();
+    assert_eq!(plan.runs.len(), 50);
     assert_eq!(
         plan.runs[0].id,
-        "button-press-crto/lqr.prior_ratio=0.0,seed=1"
+        "button-press-crto/lqr.prior_ratio=0.0,seed=101"
     );
     assert_eq!(
         plan.runs[0].overrides,
-        ["llm.provider=\"scripted\"", "lqr.prior_ratio=0.0", "seed=1"]
+        [
+            "llm.provider=\"feedback\"",
+            "lqr.prior_ratio=0.0",
+            "seed=101"
+        ]
     );
 }
 
 #[test]
 fn every_shipped_experiment_lists_its_runs() {
-    let expected = [("fig4.toml", 27), ("fig5.toml", 15)];
+    let expected = [
+        ("fig4.toml", 60),
+        ("fig4-providers.toml", 120),
+        ("fig5.toml", 50),
+        ("fig5-weight.toml", 30),
+        ("ablation.toml", 60),
+        ("ablation-lgc.toml", 15),
+        ("ablation-weight.toml", 15),
+        ("ablation-h60.toml", 5),
+    ];
     let mut seen = 0;
     for entry in std::fs::read_dir(repo("workflows/experiments")).unwrap() {
         let path = entry.unwrap().path();
@@ -187,12 +202,12 @@ fn every_shipped_experiment_lists_its_runs() {
     let lines = list(&[
         "workflows/experiments/fig4.toml",
         "--set",
-        "llm.provider=\"scripted\"",
+        "llm.provider=\"oracle\"",
     ]);
-    assert_eq!(lines.len(), 27);
-    assert!(lines[1].contains("--set 'llm.provider=\"scripted\"' --set seed=2 --out "));
+    assert_eq!(lines.len(), 60);
+    assert!(lines[1].contains("--set 'llm.provider=\"oracle\"' --set seed=102 --out "));
     assert!(
-        lines[1].ends_with("/button-press-lgc/seed=2"),
+        lines[1].ends_with("/button-press-lgc/seed=102"),
         "{}",
         lines[1]
     );
@@ -204,7 +219,7 @@ fn shards_cover_every_run_exactly_once() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().to_str().unwrap();
     let all = list(&[file, "--out", out]);
-    assert_eq!(all.len(), 27);
+    assert_eq!(all.len(), 60);
     for n in 1..=4 {
         let mut union: Vec<String> = Vec::new();
         for i in 1..=n {

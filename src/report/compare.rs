@@ -192,8 +192,11 @@ pub fn group_runs<'a>(runs: &'a [RunData], by: &[String]) -> Vec<Group<'a>> {
         let key = GroupKey {
             method: run.method.clone(),
             llm: llm_of(run).filter(|_| name_llm),
+            // A key the run never reads (LGC's llm.*) would only label
+            // copies of the same experiment apart.
             by: by
                 .iter()
+                .filter(|k| super::compare_pool::read_by(&run.method, k))
                 .map(|k| (k.clone(), run.key(k).unwrap_or_else(|| UNSET.to_owned())))
                 .collect(),
         };
@@ -384,10 +387,11 @@ mod tests {
         assert_eq!(
             labels,
             [
-                ("button-press".into(), "lgc prior_ratio=1.0".into(), 1),
+                // LGC never reads lqr.prior_ratio: its label leaves it out.
+                ("button-press".into(), "lgc".into(), 1),
                 ("button-press".into(), "crto prior_ratio=0.25".into(), 1),
                 ("button-press".into(), "crto prior_ratio=0.5".into(), 2),
-                ("drawer-close".into(), "lgc prior_ratio=1.0".into(), 1),
+                ("drawer-close".into(), "lgc".into(), 1),
             ]
         );
         // Without --by the two crto prior ratios are one group.

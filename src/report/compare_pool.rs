@@ -9,7 +9,10 @@
 //!   ([`RESULT_NEUTRAL_KEYS`], the list `crto sweep` keeps for restarts);
 //! - the `--by` keys (they split the groups);
 //! - for a run without an LLM phase (LGC), every `llm.*` and `prompts.*`
-//!   key: nothing reads them.
+//!   key and the `lqr.*` keys that only say how the LLM's trajectory seeds
+//!   the LQR loop ([`CRTO_ONLY_KEYS`]): nothing reads them. An LGC group's
+//!   label leaves such `--by` keys out, so one LGC group is the baseline
+//!   of every CRTO group split by them.
 //!
 //! `llm.provider = "scripted"` is the old name of `oracle` and compares as
 //! `oracle`.
@@ -30,6 +33,22 @@ const IDENTITY_KEYS: [&str; 2] = ["seed", "name"];
 
 /// Sections that only the LLM phase reads.
 const LLM_SECTIONS: [&str; 2] = ["llm.", "prompts."];
+
+/// The `lqr.*` keys only CRTO reads: how the LLM's trajectory seeds the
+/// LQR loop.
+const CRTO_ONLY_KEYS: [&str; 4] = [
+    "lqr.init_around",
+    "lqr.prior_ratio",
+    "lqr.llm_prior_weight",
+    "lqr.after_replay",
+];
+
+/// Whether a run of `method` reads `key` at all: LGC, which has no LLM
+/// phase, reads no `llm.*`, `prompts.*` or [`CRTO_ONLY_KEYS`] key.
+pub(super) fn read_by(method: &str, key: &str) -> bool {
+    method != Method::Lgc.as_str()
+        || !(LLM_SECTIONS.iter().any(|s| key.starts_with(s)) || CRTO_ONLY_KEYS.contains(&key))
+}
 
 /// Every leaf of `table` as (dotted key, value as text), in key order.
 fn flatten(table: &toml::Table) -> BTreeMap<String, String> {
@@ -67,8 +86,7 @@ fn matters(run: &RunData, key: &str, by: &[String]) -> bool {
     {
         return false;
     }
-    let has_llm_phase = run.method != Method::Lgc.as_str();
-    has_llm_phase || !LLM_SECTIONS.iter().any(|s| key.starts_with(s))
+    read_by(&run.method, key)
 }
 
 /// The result-affecting keys of a run and their values.
@@ -212,6 +230,23 @@ mod tests {
             .insert("temperature".into(), toml::Value::Float(0.7));
         let e = check(&[run("crto", 1, ""), crto], &[]).unwrap_err();
         assert!(e.to_string().contains("llm.temperature"), "{e}");
+    }
+
+    #[test]
+    fn crto_only_lqr_keys_split_nothing_for_lgc_but_refuse_for_crto() {
+        let set_ratio = |method, seed| {
+            let mut r = run(method, seed, "");
+            r.workflow["lqr"]
+                .as_table_mut()
+                .unwrap()
+                .insert("prior_ratio".into(), toml::Value::Float(1.0));
+            r
+        };
+        assert!(check(&[run("lgc", 1, ""), set_ratio("lgc", 2)], &[]).is_ok());
+        let e = check(&[run("crto", 1, ""), set_ratio("crto", 2)], &[]).unwrap_err();
+        assert!(e.to_string().contains("lqr.prior_ratio"), "{e}");
+        // But every run reads the rest of [lqr].
+        assert!(read_by("lgc", "lqr.kl_step") && !read_by("lgc", "lqr.init_around"));
     }
 
     #[test]
