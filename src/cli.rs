@@ -16,7 +16,7 @@ use crate::runner::plan::MujocoInspector;
 use crate::runner::{Control, RunFailure, RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
 use crate::ui;
-use crate::workflow::{self, Overrides};
+use crate::workflow::{self, Overrides, Workflow};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -183,6 +183,31 @@ pub fn ctrl_c_control() -> Arc<Control> {
         .clone()
 }
 
+/// A resumed run continues with the workflow it started with: `--set` may
+/// change only the keys that say where and how fast it runs
+/// ([`RESULT_NEUTRAL_KEYS`](crate::sweep::RESULT_NEUTRAL_KEYS)), or the rows
+/// before and after the resume would come from different experiments.
+fn refuse_changed_results(dir: &Path, file: &Path, resumed: &Workflow) -> Result<(), Error> {
+    let started = workflow::check(file, &Overrides::default(), &MujocoInspector)?;
+    let changed = started
+        .differences(resumed)
+        .into_iter()
+        .find(|(key, _, _)| !crate::sweep::RESULT_NEUTRAL_KEYS.contains(&key.as_str()));
+    match changed {
+        None => Ok(()),
+        Some((key, was, now)) => Err(Error::Usage(format!(
+            "crto run --resume {}: --set changes {key} from {was} (the run's {}) to {now}, \
+             and {key} decides the run's results; a resumed run continues with the workflow it \
+             started with, so --resume takes --set only for {}. Start a new run to change \
+             {key}: crto run {} --set ...",
+            dir.display(),
+            file.display(),
+            crate::sweep::RESULT_NEUTRAL_KEYS.join(", "),
+            file.display(),
+        ))),
+    }
+}
+
 fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
     let overrides = Overrides {
         sets: args.sets.clone(),
@@ -204,6 +229,9 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         )));
     }
     let wf = workflow::check(&file, &overrides, &MujocoInspector)?;
+    if let Some(dir) = &args.resume {
+        refuse_changed_results(dir, &file, &wf)?;
+    }
     for warning in wf.warnings() {
         eprintln!("warning: {warning}");
     }

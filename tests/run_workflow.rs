@@ -226,7 +226,26 @@ fn a_killed_run_parses_and_resumes_to_the_same_controller() {
         "a killed run cannot say more"
     );
 
-    assert_runs(crto().args(["run", "--headless", "--resume"]).arg(&dir));
+    // --set of a result-affecting key is refused (exit 2) and changes
+    // nothing; a result-neutral one is taken.
+    let before = read(&dir.join("iterations.csv"));
+    let refused = crto()
+        .args(["run", "--headless", "--set", "seed=5", "--resume"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("changes seed from 1") && stderr.contains("to 5"),
+        "{stderr}"
+    );
+    assert_eq!(read(&dir.join("iterations.csv")), before);
+    assert_runs(
+        crto()
+            .args(["run", "--headless", "--set", "run.threads=1", "--resume"])
+            .arg(&dir),
+    );
     assert_run_dir_parses(&dir);
     let summary: Value = serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
     assert_eq!(summary["outcome"], "completed");

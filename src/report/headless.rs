@@ -81,7 +81,7 @@ pub fn summary_line(s: &RunSummary) -> String {
     let rate = |r: Option<f64>| r.map_or("-".to_owned(), |r| format!("{r:.2}"));
     let dist = |d: Option<f64>| d.map_or("-".to_owned(), |d| format!("{d:.4}"));
     let line = format!(
-        "{}: {} after {}/{} iterations in {:.1}s; final success any {} last {} (best any {}, {} updates to target), goalDist last {} min {}, reachDist last {} min {}; run directory {}",
+        "{}: {} after {}/{} iterations in {:.1}s; final success any {} last {} (best any {}, {} to target), goalDist last {} min {}, reachDist last {} min {}; run directory {}",
         s.name,
         s.outcome.label(),
         s.iterations_completed,
@@ -90,8 +90,11 @@ pub fn summary_line(s: &RunSummary) -> String {
         rate(s.final_success_any),
         rate(s.final_success_last),
         rate(s.best_success_any),
-        s.updates_to_target
-            .map_or("-".to_owned(), |k| k.to_string()),
+        match s.updates_to_target {
+            None => "- updates".to_owned(),
+            Some(1) => "1 update".to_owned(),
+            Some(k) => format!("{k} updates"),
+        },
         dist(s.final_goal_dist_last),
         dist(s.final_goal_dist_min),
         dist(s.final_reach_dist_last),

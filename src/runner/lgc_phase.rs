@@ -154,6 +154,10 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             },
             Err(e) => return Err(e.into()),
         };
+        // The row before the checkpoint: a kill between the two resumes
+        // from the previous checkpoint, which trims this row and writes it
+        // again; the other order would lose it for good.
+        emitter.iteration(&metrics)?;
         emitter.checkpoint(
             iteration,
             &Checkpoint {
@@ -162,7 +166,6 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             },
             lgc.controller(),
         )?;
-        emitter.iteration(&metrics)?;
         on_iteration(&metrics);
     }
     Ok(match evaluation {

@@ -83,6 +83,40 @@ impl Workflow {
         )
     }
 
+    /// The dotted keys whose values differ between `self` and `other`, in
+    /// key order, each with its value in both as TOML text ("(unset)"
+    /// where one has none).
+    pub fn differences(&self, other: &Workflow) -> Vec<(String, String, String)> {
+        fn walk(
+            key: &str,
+            a: Option<&toml::Value>,
+            b: Option<&toml::Value>,
+            out: &mut Vec<(String, String, String)>,
+        ) {
+            if let (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) = (a, b) {
+                let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+                for k in keys {
+                    let sub = if key.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{key}.{k}")
+                    };
+                    walk(&sub, a.get(k), b.get(k), out);
+                }
+            } else if a != b {
+                let text =
+                    |v: Option<&toml::Value>| v.map_or("(unset)".to_owned(), |v| v.to_string());
+                out.push((key.to_owned(), text(a), text(b)));
+            }
+        }
+        let value = |w: &Workflow| {
+            toml::Value::try_from(w).expect("a Workflow serializes to TOML (see to_toml)")
+        };
+        let mut out = Vec::new();
+        walk("", Some(&value(self)), Some(&value(other)), &mut out);
+        out
+    }
+
     /// Every path a file can set, by key, for resolution while loading.
     pub(crate) fn paths_mut(&mut self) -> Vec<(&'static str, &mut PathBuf)> {
         let mut paths: Vec<(&'static str, &mut PathBuf)> =
