@@ -303,6 +303,26 @@ fn custom_task_checks() {
             "w.toml: task.success_threshold (from --set task.success_threshold=0): invalid value: expected \
              a number > 0, found 0; set task.success_threshold to a positive number"
         );
+        // nan and inf are TOML numbers, but never a position.
+        let text = CUSTOM.replace(
+            "object_low = [-0.1, 0.9, 0.04]",
+            "object_low = [-0.1, nan, 0.04]",
+        );
+        assert_eq!(
+            error_with(j, &text, &Overrides::default(), &custom_scene()),
+            "w.toml: task.object_low: invalid value: expected a position [x, y, z] in metres, found \
+             [-0.1, NaN, 0.04]; give task.object_low three finite numbers, e.g. [0.0, 0.6, 0.2]"
+        );
+        for set in [
+            "task.hand_init=[0.0, inf, 0.2]",
+            "task.object_joint_init=nan",
+        ] {
+            let e = error_with(j, CUSTOM, &sets(&[set]), &custom_scene());
+            assert!(
+                e.contains("invalid value") && e.contains("finite"),
+                "{set}: {e}"
+            );
+        }
     });
 }
 
@@ -479,6 +499,19 @@ fn other_ranges() {
             (
                 "lqr.init_var=-0.1",
                 "w.toml: lqr.init_var (from --set lqr.init_var=-0.1): invalid value: expected a number > 0, found -0.1; set lqr.init_var to a positive number",
+            ),
+            // A few zeros too many would exhaust memory or threads.
+            (
+                "task.horizon=1000000000000",
+                "w.toml: task.horizon (from --set task.horizon=1000000000000): invalid value: expected an integer from 1 to 10000, found 1000000000000; set task.horizon to 10000 or less",
+            ),
+            (
+                "lqr.samples=1000000000",
+                "w.toml: lqr.samples (from --set lqr.samples=1000000000): invalid value: expected an integer from 2 to 10000, found 1000000000; set lqr.samples to 10000 or less",
+            ),
+            (
+                "run.threads=100000",
+                "w.toml: run.threads (from --set run.threads=100000): invalid value: expected an integer from 0 (every core) to 1024, found 100000; set run.threads to 0 to use every core, or to a number of threads",
             ),
         ];
         for (set, message) in cases {

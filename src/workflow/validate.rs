@@ -82,6 +82,12 @@ fn site() -> String {
     "a site name".into()
 }
 
+/// The longest episode (`task.horizon`, `llm.steps`): Meta-World's are 500.
+const MAX_HORIZON: usize = 10_000;
+
+/// The most worker threads `run.threads` may ask for.
+const MAX_THREADS: usize = 1024;
+
 /// The keys of `[task]` that only `kind = "custom"` takes, in file order.
 const CUSTOM_KEYS: [CustomKey; 11] = [
     key(
@@ -204,6 +210,22 @@ impl Checker<'_> {
         ))
     }
 
+    /// `value` in `min..=max`; the upper bounds keep a typo (an extra few
+    /// zeros) from allocating the machine's memory away or spawning
+    /// threads by the thousand.
+    fn within(&self, key: &str, value: usize, min: usize, max: usize) -> Result<(), WorkflowError> {
+        self.at_least(key, value, min)?;
+        if value <= max {
+            return Ok(());
+        }
+        Err(self.invalid(
+            key,
+            format!("an integer from {min} to {max}"),
+            value.to_string(),
+            format!("set {key} to {max} or less"),
+        ))
+    }
+
     fn non_negative(&self, key: &str, value: f64, fix: &str) -> Result<(), WorkflowError> {
         if value >= 0.0 && value.is_finite() {
             return Ok(());
@@ -243,6 +265,14 @@ impl Checker<'_> {
         }
         self.cost(w)?;
         self.lqr(w)?;
+        if w.run.threads > MAX_THREADS {
+            return Err(self.invalid(
+                "run.threads",
+                format!("an integer from 0 (every core) to {MAX_THREADS}"),
+                w.run.threads.to_string(),
+                "set run.threads to 0 to use every core, or to a number of threads".into(),
+            ));
+        }
         if w.run.out.as_os_str().is_empty() {
             return Err(self.invalid(
                 "run.out",
@@ -256,7 +286,7 @@ impl Checker<'_> {
 
     fn task(&self, w: &Workflow) -> Result<(), WorkflowError> {
         let t = &w.task;
-        self.at_least("task.horizon", t.horizon, 1)?;
+        self.within("task.horizon", t.horizon, 1, MAX_HORIZON)?;
         if t.kind != TaskKind::Custom {
             if let Some(k) = CUSTOM_KEYS.iter().find(|k| (k.given)(t)) {
                 return Err(WorkflowError::NotAllowed {
@@ -290,6 +320,34 @@ impl Checker<'_> {
         }
         if let Some(threshold) = t.success_threshold {
             self.positive("task.success_threshold", threshold)?;
+        }
+        // TOML spells nan and inf; MuJoCo would take them and simulate
+        // garbage that still scores.
+        for (key, value) in [
+            ("hand_init", t.hand_init),
+            ("object_low", t.object_low),
+            ("object_high", t.object_high),
+        ] {
+            if let Some(v) = value
+                && v.iter().any(|c| !c.is_finite())
+            {
+                return Err(self.invalid(
+                    &format!("task.{key}"),
+                    position(),
+                    format!("{v:?}"),
+                    format!("give task.{key} three finite numbers, e.g. [0.0, 0.6, 0.2]"),
+                ));
+            }
+        }
+        if let Some(v) = t.object_joint_init
+            && !v.is_finite()
+        {
+            return Err(self.invalid(
+                "task.object_joint_init",
+                "a finite joint position".into(),
+                v.to_string(),
+                "give task.object_joint_init a finite number, e.g. 0.0".into(),
+            ));
         }
         if let (Some(low), Some(high)) = (t.object_low, t.object_high)
             && low.iter().zip(&high).any(|(l, h)| l > h)
@@ -332,7 +390,7 @@ impl Checker<'_> {
         }
         self.at_least("llm.max_tokens", l.max_tokens as usize, 1)?;
         self.at_least("llm.timeout_s", l.timeout_s as usize, 1)?;
-        self.at_least("llm.steps", l.steps, 1)?;
+        self.within("llm.steps", l.steps, 1, MAX_HORIZON)?;
         if w.method == super::Method::Crto && l.steps > w.task.horizon {
             return Err(self.invalid(
                 "llm.steps",
@@ -400,8 +458,8 @@ impl Checker<'_> {
 
     fn lqr(&self, w: &Workflow) -> Result<(), WorkflowError> {
         let q = &w.lqr;
-        self.at_least("lqr.iterations", q.iterations, 1)?;
-        self.at_least("lqr.samples", q.samples, 2)?;
+        self.within("lqr.iterations", q.iterations, 1, 100_000)?;
+        self.within("lqr.samples", q.samples, 2, 10_000)?;
         self.positive("lqr.kl_step", q.kl_step)?;
         self.positive("lqr.min_step_mult", q.min_step_mult)?;
         self.positive("lqr.max_step_mult", q.max_step_mult)?;
@@ -430,9 +488,9 @@ impl Checker<'_> {
                 "set lqr.llm_prior_weight to how many copies of the LLM's transitions the GMM prior keeps (0: none kept)".into(),
             ));
         }
-        self.at_least("lqr.max_clusters", q.max_clusters, 1)?;
+        self.within("lqr.max_clusters", q.max_clusters, 1, 10_000)?;
         self.at_least("lqr.min_samples_per_cluster", q.min_samples_per_cluster, 1)?;
-        self.at_least("lqr.max_samples", q.max_samples, 1)?;
+        self.within("lqr.max_samples", q.max_samples, 1, 10_000)?;
         self.positive("lqr.strength", q.strength)
     }
 
