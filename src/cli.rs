@@ -120,7 +120,12 @@ pub fn version() -> String {
 }
 
 /// Parses `args` and runs the command; output goes to `out`.
-pub fn run(args: impl IntoIterator<Item = String>, out: &mut dyn Write) -> Result<(), Error> {
+/// Arguments are `OsString`s: one that is not UTF-8 is a usage error, never
+/// a panic.
+pub fn run<T: Into<std::ffi::OsString> + Clone>(
+    args: impl IntoIterator<Item = T>,
+    out: &mut dyn Write,
+) -> Result<(), Error> {
     let command = Cli::command().version(version());
     let matches = command.try_get_matches_from(args)?;
     let cli = Cli::from_arg_matches(&matches)?;

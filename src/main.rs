@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let mut stdout = std::io::stdout().lock();
-    match crto::cli::run(std::env::args(), &mut stdout) {
+    match crto::cli::run(std::env::args_os(), &mut stdout) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             let code = error.exit_code();

@@ -123,3 +123,17 @@ fn version_names_crto_and_mujoco() {
         format!("crto {} (MuJoCo 2.2.2)", env!("CARGO_PKG_VERSION"))
     );
 }
+
+#[test]
+fn an_argument_that_is_not_utf8_is_a_usage_error() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::crto()
+        .current_dir(dir.path())
+        .args(["check", "w.toml", "--set"])
+        .arg(std::ffi::OsStr::from_bytes(b"seed=\xff"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("invalid UTF-8"), "{}", stderr(&out));
+}
