@@ -250,7 +250,20 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         && !args.json
         && std::io::stdout().is_terminal()
         && std::io::stdin().is_terminal();
-    let summary = if use_ui {
+    // Resuming a completed run would append another evaluation.
+    let completed = args
+        .resume
+        .as_ref()
+        .and_then(|dir| crate::runner::RunFiles::new(dir).summary().ok())
+        .filter(|s| matches!(s.outcome, RunOutcome::Completed));
+    let summary = if let Some(done) = completed {
+        eprintln!(
+            "crto: {} is completed; nothing to resume",
+            args.resume.as_deref().unwrap_or(Path::new("")).display()
+        );
+        eprintln!("{}", summary_line(&done));
+        done
+    } else if use_ui {
         let end = ui::run_live(&wf, &options, control).map_err(|source| Error::Io {
             action: "draw the terminal UI on",
             path: PathBuf::from("<terminal>"),

@@ -261,6 +261,22 @@ fn a_killed_run_parses_and_resumes_to_the_same_controller() {
         "the resumed run ends with another controller"
     );
     assert_eq!(rows, read(&run_dir(whole.path()).join("iterations.csv")));
+
+    // Resuming the completed run changes nothing and says so.
+    let events = read(&dir.join("events.jsonl"));
+    let again = crto()
+        .args(["run", "--headless", "--resume"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("is completed; nothing to resume"),
+        "{stderr}"
+    );
+    assert_eq!(read(&dir.join("iterations.csv")), rows);
+    assert_eq!(read(&dir.join("events.jsonl")), events);
 }
 
 #[test]
