@@ -3,8 +3,10 @@
 # the tuning seeds 1-5 (the ablation rows, run here again); everything
 # else is reported on the evaluation seeds 101-110:
 # - Fig. 4: LGC alone, CRTO with the local LLM (SmolLM2-135M), CRTO with
-#   the feedback stand-in and with the oracle, and LCCT with both;
-# - Fig. 5: the prior-ratio sweep;
+#   the feedback stand-in and with the oracle, LCCT with both, and CRTO with
+#   the still control (zero actions);
+# - Fig. 5: the prior-ratio sweep, and the LLM's transitions pinned in the
+#   prior (lqr.llm_prior_weight);
 # - Fig. 3: LCCT on button-press for 20 steps, the three providers.
 # The runs go to runs/results/ (RESULTS_RUNS to change it); a second start
 # skips the runs already completed. On 2 cores: about 25 minutes without
@@ -19,16 +21,20 @@ out=docs/results
 
 # No network: the oracle and the feedback provider.
 "$crto" sweep workflows/experiments/fig4-providers.toml --jobs 2 --out "$runs/fig4-providers"
+"$crto" sweep workflows/experiments/fig4-control.toml --jobs 2 --out "$runs/fig4-control"
 "$crto" sweep workflows/experiments/fig5.toml --jobs 2 --out "$runs/fig5"
-for e in ablation ablation-weight ablation-h60; do
+"$crto" sweep workflows/experiments/fig5-weight.toml --jobs 2 --out "$runs/fig5-weight"
+for e in ablation ablation-lgc ablation-weight ablation-h60; do
   "$crto" sweep "workflows/experiments/$e.toml" --jobs 2 --out "$runs/$e"
 done
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 
-"$crto" compare "$runs/fig4" "$runs/fig4-providers" --out "$out/fig4"
-"$crto" compare "$runs/fig5" --by lqr.prior_ratio --out "$out/fig5"
-"$crto" compare "$runs/ablation" "$runs/ablation-weight" "$runs/ablation-h60" \
+"$crto" compare "$runs/fig4" "$runs/fig4-providers" "$runs/fig4-control" --out "$out/fig4"
+# Fig. 5 beside LGC alone on the same seeds (fig4's button-press runs).
+"$crto" compare "$runs/fig5" "$runs/fig5-weight" "$runs/fig4/button-press-lgc" \
+    --by lqr.prior_ratio --by lqr.llm_prior_weight --out "$out/fig5"
+"$crto" compare "$runs/ablation" "$runs/ablation-lgc" "$runs/ablation-weight" "$runs/ablation-h60" \
     --by lqr.init_around --by lqr.prior_ratio --by lqr.llm_prior_weight --by llm.steps \
     --by llm.memory --out "$out/ablation"
 

@@ -177,6 +177,7 @@ fn every_shipped_experiment_lists_its_runs() {
     let expected = [
         ("fig4.toml", 60),
         ("fig4-providers.toml", 120),
+        ("fig4-control.toml", 30),
         ("fig5.toml", 50),
         ("fig5-weight.toml", 30),
         ("ablation.toml", 60),

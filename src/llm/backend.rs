@@ -1,7 +1,8 @@
-//! Where replies come from: one trait, messages in and a reply out. Two
+//! Where replies come from: one trait, messages in and a reply out. Three
 //! providers live here: `openai`, the HTTP client ([`super::OpenAiClient`]),
-//! and `replay`, which answers from an earlier run's `llm.jsonl`. Others
-//! (the runner's `oracle` expert) implement the same trait outside `llm`.
+//! `replay`, which answers from an earlier run's `llm.jsonl`, and `still`,
+//! the control that always answers the zero action. Others (the runner's
+//! `oracle` expert, `feedback`) implement the same trait elsewhere.
 
 use std::path::{Path, PathBuf};
 
@@ -83,6 +84,29 @@ impl ReplayBackend {
     }
 }
 
+/// The `still` provider, a control and not an LLM: it answers
+/// `action = [0, 0, 0, 0]` at every step (hold the hand still, fingers as
+/// they are), whatever the messages say. CRTO with it measures what the
+/// LQR loop gains from an LLM phase that carries no information.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StillBackend;
+
+impl ChatBackend for StillBackend {
+    fn name(&self) -> &'static str {
+        "still"
+    }
+    fn complete(
+        &mut self,
+        _messages: &[Message],
+        _ctx: &ChatContext<'_>,
+    ) -> Result<ChatReply, LlmError> {
+        Ok(ChatReply {
+            text: super::prompt::action_message(&[0.0; 4]),
+            usage: Usage::default(),
+        })
+    }
+}
+
 impl ChatBackend for ReplayBackend {
     fn name(&self) -> &'static str {
         "replay"
@@ -138,4 +162,24 @@ impl ChatBackend for ReplayBackend {
 
 fn short(digest: &str) -> &str {
     &digest[..digest.len().min(12)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::llm::{ParseOutcome, parse_reply};
+
+    #[test]
+    fn still_answers_the_zero_action_whatever_it_is_told() {
+        let ctx = ChatContext {
+            step: 3,
+            attempt: 0,
+            digest: "d",
+        };
+        for messages in [vec![], vec![Message::user("move +x by 1.0".to_owned())]] {
+            let reply = StillBackend.complete(&messages, &ctx).unwrap();
+            assert_eq!(parse_reply(&reply.text), ParseOutcome::Ok([0.0; 4]));
+            assert_eq!(reply.usage, Usage::default());
+        }
+    }
 }

@@ -64,6 +64,9 @@ choice! {
         /// A non-privileged stand-in for a reasoning LLM: it reads only the
         /// messages (`llm::FeedbackBackend`); no network.
         Feedback,
+        /// A control, not an LLM: the zero action at every step
+        /// (`llm::StillBackend`); no network.
+        Still,
     }
 }
 

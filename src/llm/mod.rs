@@ -24,7 +24,7 @@ pub mod parse;
 pub mod prompt;
 mod setup;
 
-pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, Usage};
+pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, StillBackend, Usage};
 pub use client::{ACTION_GRAMMAR, ClientConfig, OpenAiClient, Secret, action_json_schema};
 pub use config::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
 pub use error::LlmError;

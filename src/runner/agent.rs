@@ -84,6 +84,7 @@ pub fn backend(
             (Box::new(ReplayBackend::open(path)?), None)
         }
         Provider::Feedback => (Box::new(crate::llm::FeedbackBackend), None),
+        Provider::Still => (Box::new(crate::llm::StillBackend), None),
     })
 }
 
