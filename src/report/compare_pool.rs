@@ -52,26 +52,13 @@ pub(super) fn read_by(method: &str, key: &str) -> bool {
 
 /// Every leaf of `table` as (dotted key, value as text), in key order.
 fn flatten(table: &toml::Table) -> BTreeMap<String, String> {
-    fn walk(prefix: &str, table: &toml::Table, out: &mut BTreeMap<String, String>) {
-        for (k, v) in table {
-            let key = if prefix.is_empty() {
-                k.clone()
-            } else {
-                format!("{prefix}.{k}")
-            };
-            match v {
-                toml::Value::Table(t) => walk(&key, t, out),
-                toml::Value::String(s) => {
-                    out.insert(key, s.clone());
-                }
-                other => {
-                    out.insert(key, other.to_string());
-                }
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk("", table, &mut out);
+    let mut out: BTreeMap<String, String> = crate::workflow::leaves(table)
+        .into_iter()
+        .map(|(key, value)| match value {
+            toml::Value::String(s) => (key, s.clone()),
+            other => (key, other.to_string()),
+        })
+        .collect();
     if out.get("llm.provider").map(String::as_str) == Some("scripted") {
         out.insert("llm.provider".to_owned(), "oracle".to_owned());
     }

@@ -140,9 +140,7 @@ impl Experiment {
                     "expected a table: [grid] with key = [values]".into(),
                 )
             })?;
-            let mut leaves = Vec::new();
-            flatten(t, "", &mut leaves);
-            for (key, value) in leaves {
+            for (key, value) in crate::workflow::leaves(t) {
                 let values = match value {
                     toml::Value::Array(a) if !a.is_empty() => {
                         a.iter().map(ToString::to_string).collect()
@@ -171,9 +169,7 @@ impl Experiment {
             let t = value
                 .as_table()
                 .ok_or_else(|| bad("set", "expected a table: [set] with key = value".into()))?;
-            let mut leaves = Vec::new();
-            flatten(t, "", &mut leaves);
-            for (key, value) in leaves {
+            for (key, value) in crate::workflow::leaves(t) {
                 if grid.iter().any(|a| a.key == key) {
                     return Err(bad(
                         &format!("set.{key}"),
@@ -192,22 +188,6 @@ impl Experiment {
             grid,
             set,
         })
-    }
-}
-
-/// The leaves of a table as dotted keys (`[grid.lqr] prior_ratio` and
-/// `"lqr.prior_ratio"` are the same key).
-fn flatten<'a>(table: &'a toml::Table, prefix: &str, out: &mut Vec<(String, &'a toml::Value)>) {
-    for (k, v) in table {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        match v {
-            toml::Value::Table(t) => flatten(t, &key, out),
-            _ => out.push((key, v)),
-        }
     }
 }
 

@@ -31,3 +31,26 @@ pub use schema::{
     CostConfig, CustomTask, LqrConfig, Method, RunConfig, TaskConfig, TaskKind, Workflow,
 };
 pub use validate::{SceneInspector, check, validate};
+
+/// The leaves of a TOML table as (dotted key, value), depth first in the
+/// table's order: `[lqr] prior_ratio = 1` and `"lqr.prior_ratio" = 1` are
+/// both `lqr.prior_ratio`. Experiment files, `crto compare`'s pooling check
+/// and [`Workflow::differences`] compare workflows leaf by leaf.
+pub fn leaves(table: &toml::Table) -> Vec<(String, &toml::Value)> {
+    fn walk<'a>(prefix: &str, table: &'a toml::Table, out: &mut Vec<(String, &'a toml::Value)>) {
+        for (k, v) in table {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => walk(&key, t, out),
+                _ => out.push((key, v)),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", table, &mut out);
+    out
+}

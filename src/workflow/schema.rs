@@ -87,34 +87,23 @@ impl Workflow {
     /// key order, each with its value in both as TOML text ("(unset)"
     /// where one has none).
     pub fn differences(&self, other: &Workflow) -> Vec<(String, String, String)> {
-        fn walk(
-            key: &str,
-            a: Option<&toml::Value>,
-            b: Option<&toml::Value>,
-            out: &mut Vec<(String, String, String)>,
-        ) {
-            if let (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) = (a, b) {
-                let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
-                for k in keys {
-                    let sub = if key.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{key}.{k}")
-                    };
-                    walk(&sub, a.get(k), b.get(k), out);
-                }
-            } else if a != b {
-                let text =
-                    |v: Option<&toml::Value>| v.map_or("(unset)".to_owned(), |v| v.to_string());
-                out.push((key.to_owned(), text(a), text(b)));
-            }
-        }
-        let value = |w: &Workflow| {
-            toml::Value::try_from(w).expect("a Workflow serializes to TOML (see to_toml)")
+        let table = |w: &Workflow| -> toml::Table {
+            toml::Table::try_from(w).expect("a Workflow serializes to TOML (see to_toml)")
         };
-        let mut out = Vec::new();
-        walk("", Some(&value(self)), Some(&value(other)), &mut out);
-        out
+        let (a, b) = (table(self), table(other));
+        let values = |t| -> std::collections::BTreeMap<String, String> {
+            super::leaves(t)
+                .into_iter()
+                .map(|(k, v)| (k, v.to_string()))
+                .collect()
+        };
+        let (a, b) = (values(&a), values(&b));
+        let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+        let text = |v: Option<&String>| v.cloned().unwrap_or_else(|| "(unset)".to_owned());
+        keys.into_iter()
+            .filter(|k| a.get(*k) != b.get(*k))
+            .map(|k| (k.clone(), text(a.get(k)), text(b.get(k))))
+            .collect()
     }
 
     /// Every path a file can set, by key, for resolution while loading.
