@@ -210,9 +210,7 @@ impl Checker<'_> {
         ))
     }
 
-    /// `value` in `min..=max`; the upper bounds keep a typo (an extra few
-    /// zeros) from allocating the machine's memory away or spawning
-    /// threads by the thousand.
+    /// `value` in `min..=max` (a few zeros too many must not exhaust memory).
     fn within(&self, key: &str, value: usize, min: usize, max: usize) -> Result<(), WorkflowError> {
         self.at_least(key, value, min)?;
         if value <= max {
@@ -321,8 +319,7 @@ impl Checker<'_> {
         if let Some(threshold) = t.success_threshold {
             self.positive("task.success_threshold", threshold)?;
         }
-        // TOML spells nan and inf; MuJoCo would take them and simulate
-        // garbage that still scores.
+        // TOML spells nan and inf; MuJoCo would simulate garbage that scores.
         for (key, value) in [
             ("hand_init", t.hand_init),
             ("object_low", t.object_low),
