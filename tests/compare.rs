@@ -69,20 +69,8 @@ fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
             .arg(out.path()),
     );
     let stderr = String::from_utf8_lossy(&result.stderr);
-    let warnings: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("warning:"))
-        .collect();
+    let warnings = bad_path_warnings(&stderr, &missing, not_a_run.path());
     assert_eq!(warnings.len(), 2, "{stderr}");
-    assert!(
-        warnings[0].contains(&missing.display().to_string())
-            && warnings[0].contains("does not exist"),
-        "{stderr}"
-    );
-    assert!(
-        warnings[1].contains(&not_a_run.path().display().to_string()),
-        "{stderr}"
-    );
 
     let table = String::from_utf8(result.stdout).unwrap();
     assert_eq!(read(&out.path().join(TABLE_FILE)), table);

@@ -268,20 +268,8 @@ fn plot_of_a_folder_of_runs_warns_about_bad_paths_and_draws_the_rest_into_plots(
             .arg(&r.killed),
     );
     let stderr = String::from_utf8_lossy(&result.stderr);
-    let warnings: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("warning:"))
-        .collect();
+    let warnings = bad_path_warnings(&stderr, &missing, not_a_run.path());
     assert_eq!(warnings.len(), 3, "{stderr}");
-    assert!(
-        warnings[0].contains(&missing.display().to_string())
-            && warnings[0].contains("does not exist"),
-        "{stderr}"
-    );
-    assert!(
-        warnings[1].contains(&not_a_run.path().display().to_string()),
-        "{stderr}"
-    );
     assert!(warnings[2].contains("more than once"), "{stderr}");
     // Several runs without --out: plots/ in the current directory.
     let plots = cwd.path().join("plots");

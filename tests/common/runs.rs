@@ -152,3 +152,24 @@ pub fn truncated_copy(dir: &Path, to: &Path) {
         std::fs::write(to.join(file), &text[..cut]).unwrap();
     }
 }
+
+/// The `warning:` lines of a report command's stderr, after checking that
+/// the first two name `missing` (as not existing) and `not_a_run`, in that
+/// order, as `crto plot` and `crto compare` report bad paths.
+pub fn bad_path_warnings<'a>(stderr: &'a str, missing: &Path, not_a_run: &Path) -> Vec<&'a str> {
+    let warnings: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
+    assert!(warnings.len() >= 2, "{stderr}");
+    assert!(
+        warnings[0].contains(&missing.display().to_string())
+            && warnings[0].contains("does not exist"),
+        "{stderr}"
+    );
+    assert!(
+        warnings[1].contains(&not_a_run.display().to_string()),
+        "{stderr}"
+    );
+    warnings
+}
