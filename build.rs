@@ -4,12 +4,49 @@
 //! The headers' directory defaults to `/usr/include`; set `MUJOCO_INCLUDE_DIR`
 //! (the folder that holds `mujoco/mujoco.h`) and `MUJOCO_LIB_DIR` for another
 //! installation.
+//!
+//! It also embeds the git commit the binary was built from
+//! (`CRTO_GIT_COMMIT`, "unknown" outside a git checkout) for each run's
+//! `run.json`.
 
 use std::env;
 use std::path::PathBuf;
+use std::process::Command;
+
+/// `git rev-parse HEAD`, with `-dirty` when tracked files differ from it.
+fn git_commit() -> String {
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(commit) if !commit.is_empty() => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty {
+                format!("{commit}-dirty")
+            } else {
+                commit
+            }
+        }
+        _ => "unknown".to_owned(),
+    }
+}
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
+    // A new commit, a checkout, or an edit to the sources changes the
+    // commit (or its -dirty mark).
+    for path in [".git/HEAD", ".git/index", "src"] {
+        if std::path::Path::new(path).exists() {
+            println!("cargo:rerun-if-changed={path}");
+        }
+    }
+    println!("cargo:rustc-env=CRTO_GIT_COMMIT={}", git_commit());
     println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE_DIR");
     println!("cargo:rerun-if-env-changed=MUJOCO_LIB_DIR");
 

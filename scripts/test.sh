@@ -6,4 +6,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 cargo fmt --all -- --check
-bash scripts/llm-server.sh with cargo test
+bash scripts/llm-server.sh with cargo test --features failpoints

@@ -6,6 +6,8 @@ use std::sync::Arc;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use serde::Serialize;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use signal_hook::iterator::Signals;
 
 use std::io::IsTerminal;
 
@@ -80,6 +82,10 @@ pub struct RunArgs {
     /// Continue a stopped run from its last completed iteration.
     #[arg(long, value_name = "RUN_DIR")]
     pub resume: Option<PathBuf>,
+    /// Set by `crto sweep` on the runs it starts: the run stops (as on
+    /// SIGTERM) when the sweep with this pid dies, even by SIGKILL.
+    #[arg(long, value_name = "PID", hide = true)]
+    pub sweep_parent: Option<u32>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -92,6 +98,10 @@ pub struct CheckArgs {
     /// Print the fully resolved workflow.
     #[arg(long)]
     pub print: bool,
+    /// With --print: every key on its own line, with the layer that set it
+    /// (a file, a CRTO_* variable, a --set, or the built-in default).
+    #[arg(long, requires = "print")]
+    pub origin: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -148,7 +158,9 @@ fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
     for warning in wf.warnings() {
         eprintln!("warning: {warning}");
     }
-    let text = if args.print {
+    let text = if args.print && args.origin {
+        with_origins(&wf)
+    } else if args.print {
         wf.to_toml()
     } else {
         format!(
@@ -166,26 +178,72 @@ fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
     })
 }
 
-/// The control Ctrl-C stops: the run ends after the rollouts in flight; a
-/// second Ctrl-C exits at once.
-pub fn ctrl_c_control() -> Arc<Control> {
+/// `crto check --print --origin`: `key = value  # origin`, a line a key.
+fn with_origins(wf: &Workflow) -> String {
+    let table: toml::Table = wf.to_toml().parse().expect("a workflow's own TOML parses");
+    workflow::leaves(&table)
+        .into_iter()
+        .map(|(key, value)| {
+            let origin = wf
+                .origins
+                .origin(&key)
+                .map_or_else(|| "built-in default".to_owned(), |o| o.to_string());
+            format!("{key} = {value}  # {origin}\n")
+        })
+        .collect()
+}
+
+/// The control that Ctrl-C, SIGTERM (Slurm at a job's time limit) and
+/// SIGHUP (a closed terminal) stop: the run ends after the rollouts in
+/// flight, an LLM request in flight is cancelled, and the exit code is
+/// 128 + the signal's number (130, 143, 129). A second signal exits at once.
+pub fn stop_control() -> Arc<Control> {
     static CONTROL: std::sync::OnceLock<Arc<Control>> = std::sync::OnceLock::new();
     CONTROL
         .get_or_init(|| {
             let control = Arc::new(Control::new());
             let handler = control.clone();
-            // Without a handler (e.g. one already set by an embedding
-            // program) Ctrl-C keeps its default meaning.
-            let _ = ctrlc::set_handler(move || {
-                if handler.request_stop() {
-                    eprintln!("crto: aborted");
-                    std::process::exit(130);
-                }
-                eprintln!("crto: stopping after the rollouts in flight (Ctrl-C again to abort)");
-            });
+            // Without a handler thread the signals keep their default
+            // meaning (the run ends at once, as before crto handled them).
+            if let Ok(mut signals) = Signals::new(STOP_SIGNALS) {
+                let _ = std::thread::Builder::new()
+                    .name("crto-signals".into())
+                    .spawn(move || {
+                        for signal in signals.forever() {
+                            let name = signal_name(signal);
+                            if handler.request_stop_by_signal(signal) {
+                                eprintln!("crto: {name} again: aborted");
+                                std::process::exit(128 + signal);
+                            }
+                            eprintln!(
+                                "crto: {name}: stopping after the rollouts in flight \
+                                 ({name} again to abort)"
+                            );
+                        }
+                    });
+            }
             control
         })
         .clone()
+}
+
+/// A run started by `crto sweep`: the kernel sends it SIGTERM when the
+/// sweep dies, so no run outlives its sweep; a sweep already gone stops
+/// the run at once.
+fn die_with_parent(parent: u32, control: &Control) {
+    let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::SIGTERM);
+    if nix::unistd::getppid().as_raw() != parent as i32 {
+        control.request_stop_by_signal(SIGTERM);
+    }
+}
+
+/// The signals that stop a run or a sweep.
+pub const STOP_SIGNALS: [i32; 3] = [SIGINT, SIGTERM, SIGHUP];
+
+/// `SIGTERM` for 15, and so on.
+pub fn signal_name(signal: i32) -> String {
+    nix::sys::signal::Signal::try_from(signal)
+        .map_or_else(|_| format!("signal {signal}"), |s| s.as_str().to_owned())
 }
 
 /// A resumed run continues with the workflow it started with: `--set` may
@@ -244,8 +302,14 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         out: args.out.clone(),
         resume: args.resume.clone(),
         target_success: args.require_success.unwrap_or(0.9),
+        command_line: std::env::args_os()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect(),
     };
-    let control = ctrl_c_control();
+    let control = stop_control();
+    if let Some(parent) = args.sweep_parent {
+        die_with_parent(parent, &control);
+    }
     let use_ui = !args.headless
         && !args.json
         && std::io::stdout().is_terminal()
@@ -264,7 +328,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         eprintln!("{}", summary_line(&done));
         done
     } else if use_ui {
-        let end = ui::run_live(&wf, &options, control).map_err(|source| Error::Io {
+        let end = ui::run_live(&wf, &options, control.clone()).map_err(|source| Error::Io {
             action: "draw the terminal UI on",
             path: PathBuf::from("<terminal>"),
             source,
@@ -272,7 +336,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         match end {
             ui::LiveEnd::Aborted => {
                 eprintln!("crto: aborted");
-                return Err(Error::Interrupted);
+                return Err(Error::Interrupted { signal: None });
             }
             ui::LiveEnd::Run(result) => {
                 // The headless reporter's last line, once the screen is back.
@@ -293,7 +357,9 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         run_workflow(&wf, &options, &mut reporter, &control)?
     };
     match summary.outcome {
-        RunOutcome::Interrupted => Err(Error::Interrupted),
+        RunOutcome::Interrupted => Err(Error::Interrupted {
+            signal: control.stop_signal(),
+        }),
         _ => match (args.require_success, summary.final_success_any) {
             (Some(required), rate) if rate.unwrap_or(0.0) < required => {
                 Err(Error::Failed(format!(

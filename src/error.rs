@@ -24,16 +24,19 @@ pub enum Error {
     Workflow(#[from] WorkflowError),
     #[error(transparent)]
     Run(#[from] RunFailure),
-    /// The user stopped the run; its directory holds what was done.
+    /// The user (Ctrl-C, `q`) or a signal stopped the run; its directory
+    /// holds what was done.
     #[error(
-        "interrupted: the run directory keeps every completed iteration; continue it with crto run --resume RUN_DIR"
+        "interrupted{}: the run directory keeps every completed iteration; continue it with crto run --resume RUN_DIR",
+        signal.map(|s| format!(" by {}", crate::cli::signal_name(s))).unwrap_or_default()
     )]
-    Interrupted,
+    Interrupted { signal: Option<i32> },
     /// The user stopped a sweep; completed runs are kept, stopped ones resume.
     #[error(
-        "interrupted: completed runs are kept and stopped ones resume; run the same crto sweep command again to continue"
+        "interrupted{}: completed runs are kept and stopped ones resume; run the same crto sweep command again to continue",
+        signal.map(|s| format!(" by {}", crate::cli::signal_name(s))).unwrap_or_default()
     )]
-    SweepInterrupted,
+    SweepInterrupted { signal: Option<i32> },
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
         action: &'static str,
@@ -56,12 +59,16 @@ impl Error {
                 _ => 2,
             },
             Error::Workflow(e) => e.exit_code(),
-            Error::Interrupted | Error::SweepInterrupted => 130,
+            Error::Interrupted { signal: Some(s) }
+            | Error::SweepInterrupted { signal: Some(s) } => 128 + s,
+            Error::Interrupted { signal: None } | Error::SweepInterrupted { signal: None } => 130,
             Error::Run(RunFailure::Setup(RunError::Sim(e))) => sim_exit_code(e),
             // Before the run: prompts, demos, the replay transcript.
             Error::Run(RunFailure::Setup(RunError::Llm(_))) => 2,
             Error::Run(RunFailure::Setup(RunError::Artifact(
-                ArtifactError::NotARun { .. } | ArtifactError::NothingToResume { .. },
+                ArtifactError::NotARun { .. }
+                | ArtifactError::NothingToResume { .. }
+                | ArtifactError::Locked { .. },
             ))) => 2,
             Error::Run(_) => 1,
             Error::Sim(e) => sim_exit_code(e),

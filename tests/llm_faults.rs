@@ -115,6 +115,49 @@ fn too_many_requests_honours_retry_after() {
 }
 
 #[test]
+fn a_huge_retry_after_is_capped_by_the_timeout() {
+    let mut limited = status(429, "{\"error\":\"rate limited\"}");
+    limited.headers.push(("retry-after", "100000".into()));
+    let server = Server::start(vec![limited, ok("action = [0, 0, 0, 1]")]);
+    let timeout = Duration::from_secs(2);
+    let client = OpenAiClient::new(config(&server.base_url(), 1, timeout), None).unwrap();
+    let started = Instant::now();
+    let reply = client.chat(&msgs()).unwrap();
+    let waited = started.elapsed();
+    assert_eq!(reply.text, "action = [0, 0, 0, 1]");
+    assert!(waited >= timeout, "waited only {waited:?}");
+    assert!(
+        waited < Duration::from_secs(6),
+        "waited {waited:?}, past llm.timeout_s"
+    );
+}
+
+#[test]
+fn a_cancel_ends_a_request_in_flight_at_once() {
+    let mut slow = ok("action = [0, 0, 0, 1]");
+    slow.delay = Duration::from_secs(20);
+    let server = Server::start(vec![slow]);
+    let cancel = crto::llm::Cancel::default();
+    let client = OpenAiClient::new(config(&server.base_url(), 3, Duration::from_secs(60)), None)
+        .unwrap()
+        .with_cancel(cancel.clone());
+    let flag = cancel.clone();
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        flag.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    let started = Instant::now();
+    let err = client.chat(&msgs()).unwrap_err();
+    assert!(matches!(err, LlmError::Cancelled { .. }), "{err}");
+    assert!(
+        started.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        started.elapsed()
+    );
+    assert_eq!(server.requests().len(), 1, "no retry after a cancel");
+}
+
+#[test]
 fn a_slow_reply_times_out_and_is_retried() {
     let mut slow = ok("action = [1, 1, 1, 1]");
     slow.delay = Duration::from_secs(2);

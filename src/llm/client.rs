@@ -5,6 +5,8 @@
 //! client owns a current-thread runtime and `block_on`s each call.
 
 use std::fmt;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use serde_json::{Value, json};
@@ -161,12 +163,21 @@ enum TryError {
     Fatal(LlmError),
 }
 
+/// The longest wait between two tries, whatever a server's `Retry-After`
+/// asks for (it is capped by `llm.timeout_s` too).
+pub const MAX_RETRY_WAIT: Duration = Duration::from_secs(60);
+
+/// A flag that, once set, cancels the request in flight and any wait
+/// between tries (the runner sets it on Ctrl-C, SIGTERM and SIGHUP).
+pub type Cancel = Arc<AtomicBool>;
+
 /// The `openai` provider.
 pub struct OpenAiClient {
     config: ClientConfig,
     key: Option<Secret>,
     http: reqwest::Client,
     runtime: tokio::runtime::Runtime,
+    cancel: Cancel,
 }
 
 impl fmt::Debug for OpenAiClient {
@@ -204,6 +215,33 @@ impl OpenAiClient {
             key,
             http,
             runtime,
+            cancel: Cancel::default(),
+        })
+    }
+
+    /// Cancels requests and waits when `cancel` is set.
+    pub fn with_cancel(mut self, cancel: Cancel) -> OpenAiClient {
+        self.cancel = cancel;
+        self
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::SeqCst)
+    }
+
+    /// Runs `work` until it ends or the cancel flag is set (checked every
+    /// 50 ms); `None` when cancelled.
+    fn until_cancelled<T>(&self, work: impl std::future::Future<Output = T>) -> Option<T> {
+        let cancel = self.cancel.clone();
+        self.runtime.block_on(async move {
+            tokio::select! {
+                out = work => Some(out),
+                () = async {
+                    while !cancel.load(Ordering::SeqCst) {
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                    }
+                } => None,
+            }
         })
     }
 
@@ -219,6 +257,39 @@ impl OpenAiClient {
         &self.config
     }
 
+    /// The model ids the server lists at `{base_url}/models` (what it
+    /// actually serves, for a run's provenance): one try, at most 10 s.
+    pub fn models(&self) -> Result<Vec<String>, String> {
+        let url = format!("{}/models", self.config.base_url.trim_end_matches('/'));
+        let mut request = self
+            .http
+            .get(&url)
+            .timeout(self.config.timeout.min(Duration::from_secs(10)));
+        if let Some(key) = &self.key {
+            request = request.header("authorization", format!("Bearer {}", key.expose()));
+        }
+        let fetched = self.until_cancelled(async move {
+            let response = request.send().await.map_err(|e| e.to_string())?;
+            let status = response.status();
+            let text = response.text().await.map_err(|e| e.to_string())?;
+            if !status.is_success() {
+                return Err(format!("HTTP {}", status.as_u16()));
+            }
+            let value: Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+            let ids = value["data"]
+                .as_array()
+                .ok_or("no `data` list in the reply")?
+                .iter()
+                .filter_map(|m| m["id"].as_str().map(str::to_owned))
+                .collect();
+            Ok(ids)
+        });
+        match fetched {
+            Some(result) => result.map_err(|e| self.redact(&format!("GET {url}: {e}"))),
+            None => Err("cancelled".into()),
+        }
+    }
+
     /// One chat completion, retried on connect errors, timeouts, 408, 429
     /// and 5xx with exponential backoff and jitter (or the server's
     /// `Retry-After`).
@@ -228,15 +299,36 @@ impl OpenAiClient {
             serde_json::to_vec(&self.config.body(messages)).expect("a JSON value serialises");
         let tries = self.config.retries + 1;
         let mut last = String::new();
+        let cancelled = || LlmError::Cancelled {
+            endpoint: endpoint.clone(),
+        };
         for attempt in 0..tries {
-            match self.runtime.block_on(self.try_once(&endpoint, &body)) {
+            if self.cancelled() {
+                return Err(cancelled());
+            }
+            let Some(tried) = self.until_cancelled(self.try_once(&endpoint, &body)) else {
+                return Err(cancelled());
+            };
+            match tried {
                 Ok(reply) => return Ok(reply),
                 Err(TryError::Fatal(e)) => return Err(e),
                 Err(TryError::Retry { why, retry_after }) => {
-                    last = why;
                     if attempt + 1 < tries {
-                        std::thread::sleep(retry_after.unwrap_or_else(|| self.backoff(attempt)));
+                        let wait = self.wait_before_retry(attempt, retry_after);
+                        eprintln!(
+                            "crto: LLM request to {endpoint} failed ({}); try {} of {tries} in {:.1} s",
+                            excerpt(&why),
+                            attempt + 2,
+                            wait.as_secs_f64()
+                        );
+                        if self
+                            .until_cancelled(async move { tokio::time::sleep(wait).await })
+                            .is_none()
+                        {
+                            return Err(cancelled());
+                        }
                     }
+                    last = why;
                 }
             }
         }
@@ -249,6 +341,15 @@ impl OpenAiClient {
                  that llm.model names a model it serves, and raise llm.timeout_s or llm.retries for a slow one"
             ),
         })
+    }
+
+    /// The server's `Retry-After`, else the backoff; never more than
+    /// `llm.timeout_s` or [`MAX_RETRY_WAIT`].
+    fn wait_before_retry(&self, attempt: u32, retry_after: Option<Duration>) -> Duration {
+        retry_after
+            .unwrap_or_else(|| self.backoff(attempt))
+            .min(self.config.timeout)
+            .min(MAX_RETRY_WAIT)
     }
 
     fn backoff(&self, attempt: u32) -> Duration {
@@ -281,7 +382,7 @@ impl OpenAiClient {
             .get("retry-after")
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.trim().parse::<u64>().ok())
-            .map(|s| Duration::from_secs(s.min(300)));
+            .map(|s| Duration::from_secs(s.min(MAX_RETRY_WAIT.as_secs())));
         let mut bytes = Vec::new();
         loop {
             match response.chunk().await {

@@ -36,6 +36,9 @@ pub enum LlmError {
         last: String,
         hint: String,
     },
+    /// A stop (Ctrl-C, SIGTERM, SIGHUP) cancelled the request in flight.
+    #[error("the request to the LLM endpoint {endpoint} was cancelled by a stop")]
+    Cancelled { endpoint: String },
     #[error("the LLM endpoint {endpoint} answered HTTP {status}: {body}; {hint}")]
     Status {
         endpoint: String,

@@ -25,7 +25,9 @@ pub mod prompt;
 mod setup;
 
 pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, StillBackend, Usage};
-pub use client::{ACTION_GRAMMAR, ClientConfig, OpenAiClient, Secret, action_json_schema};
+pub use client::{
+    ACTION_GRAMMAR, Cancel, ClientConfig, MAX_RETRY_WAIT, OpenAiClient, Secret, action_json_schema,
+};
 pub use config::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
 pub use error::LlmError;
 pub use exchange::{

@@ -10,7 +10,7 @@ use super::RunError;
 use super::emitter::Emitter;
 use super::events::{ParseResult, RunEventKind};
 use crate::llm::{
-    self, ChatBackend, ChatContext, ChatReply, LlmConfig, LlmError, LlmSession, Message,
+    self, Cancel, ChatBackend, ChatContext, ChatReply, LlmConfig, LlmError, LlmSession, Message,
     OpenAiClient, PromptsConfig, Provider, ReplayBackend, TaskFacts, Usage, prompt,
 };
 use crate::sim::{ACTION_SCALE, TaskKind, TaskSpec, expert_action};
@@ -62,12 +62,17 @@ impl ChatBackend for ScriptedBackend {
 /// The backend `llm.provider` names, and the slot its step feedback goes
 /// in when it needs one. `oracle` needs a shipped task (its expert);
 /// `replay` needs `llm.replay`.
+/// `cancel` ends an HTTP request in flight when a stop is asked for.
 pub fn backend(
     llm: &LlmConfig,
     task: &TaskSpec,
+    cancel: Cancel,
 ) -> Result<(Box<dyn ChatBackend>, Option<StepFeedback>), LlmError> {
     Ok(match llm.provider {
-        Provider::Openai => (Box::new(OpenAiClient::from_llm(llm)?), None),
+        Provider::Openai => (
+            Box::new(OpenAiClient::from_llm(llm)?.with_cancel(cancel)),
+            None,
+        ),
         Provider::Oracle | Provider::Scripted => {
             let kind = task.kind.ok_or_else(|| LlmError::NoExpert {
                 task: task.name.clone(),
@@ -105,8 +110,9 @@ pub fn llm_agent(
     llm: &LlmConfig,
     prompts: &PromptsConfig,
     task: &TaskSpec,
+    cancel: Cancel,
 ) -> Result<LlmAgent, LlmError> {
-    let (backend, feedback) = backend(llm, task)?;
+    let (backend, feedback) = backend(llm, task, cancel)?;
     let session = llm::session(llm, prompts, &task_facts(task, llm.steps), backend)?;
     Ok(LlmAgent { session, feedback })
 }
@@ -179,7 +185,7 @@ mod tests {
                 ..LlmConfig::default()
             };
             let prompts = shipped_prompts(Path::new("prompts"), kind.name());
-            let mut agent = llm_agent(&llm, &prompts, &kind.spec()).unwrap();
+            let mut agent = llm_agent(&llm, &prompts, &kind.spec(), Cancel::default()).unwrap();
             assert_eq!(agent.session.backend_name(), "oracle");
             let model = Model::from_xml(Path::new("scenes").join(kind.scene_file())).unwrap();
             let mut env = Env::new(Arc::new(model), kind.spec()).unwrap();
@@ -234,7 +240,10 @@ mod tests {
             ..LlmConfig::default()
         };
         let spec = TaskKind::ButtonPress.spec();
-        let err = backend(&llm, &spec).err().unwrap().to_string();
+        let err = backend(&llm, &spec, Cancel::default())
+            .err()
+            .unwrap()
+            .to_string();
         assert_eq!(
             err,
             "llm.provider = \"replay\" needs llm.replay, the llm.jsonl of an earlier run"
@@ -248,17 +257,25 @@ mod tests {
             provider: Provider::Oracle,
             ..LlmConfig::default()
         };
-        let err = backend(&llm, &custom).err().unwrap().to_string();
+        let err = backend(&llm, &custom, Cancel::default())
+            .err()
+            .unwrap()
+            .to_string();
         assert_eq!(
             err,
             "llm.provider = \"oracle\" needs a shipped task's expert; task my-task has none"
         );
         let mut prompts = shipped_prompts(Path::new("prompts"), "button-press");
         prompts.demos = None;
-        let err = llm_agent(&llm, &prompts, &TaskKind::ButtonPress.spec())
-            .err()
-            .unwrap()
-            .to_string();
+        let err = llm_agent(
+            &llm,
+            &prompts,
+            &TaskKind::ButtonPress.spec(),
+            Cancel::default(),
+        )
+        .err()
+        .unwrap()
+        .to_string();
         assert!(err.starts_with("prompts.demos is not set"), "{err}");
     }
 }

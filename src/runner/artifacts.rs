@@ -12,20 +12,28 @@
 //!   controller.json      the latest controller
 //!   checkpoint/iter-NNNN.json   optimiser state after row NNNN's update (for --resume)
 //!   summary.json         the outcome (rewritten at the end)
+//!   run.json             provenance: command line, overrides, versions, host
+//!   run.lock             while a process writes the directory: its pid and host
 //! ```
 //!
 //! JSONL and CSV lines are built whole in memory, written with one call and
-//! flushed; JSON files are written to a temporary name and renamed, so a
-//! reader never sees half a file. This module writes; [`super::run_files`]
-//! is the one reader.
+//! flushed; a write that fails is cut back off, so no line is ever left torn
+//! by this process. JSON files are written to a temporary name and renamed,
+//! so a reader never sees half a file. Each iteration commits in one order:
+//! its lines and rows first, then the checkpoint, which records every
+//! append-only file's length ([`FileLengths`]); `--resume` cuts each file
+//! back to those lengths, so a kill at any moment leaves nothing twice.
+//! This module writes; [`super::run_files`] is the one reader.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::events::{IterationMetrics, RunEvent};
+use super::failpoint;
+use super::lock::RunLock;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ArtifactError {
@@ -44,6 +52,16 @@ pub enum ArtifactError {
     NothingToResume { path: PathBuf },
     #[error("cannot read {}: {message}", path.display())]
     Corrupt { path: PathBuf, message: String },
+    #[error(
+        "{} is being written by {holder}; wait for that run to end or stop it. If that process \
+         is gone (it ran on another host, or the file was copied), remove {}",
+        dir.display(), lock.display()
+    )]
+    Locked {
+        dir: PathBuf,
+        lock: PathBuf,
+        holder: String,
+    },
 }
 
 pub(super) fn io(
@@ -58,10 +76,13 @@ pub(super) fn io(
     }
 }
 
-/// An append-only line file: each line is written whole and flushed.
+/// An append-only line file: each line is written whole and flushed, and
+/// a write that fails (a full disk) is cut back off.
 struct LineFile {
     file: File,
     path: PathBuf,
+    /// The bytes of whole lines in the file.
+    len: u64,
 }
 
 impl LineFile {
@@ -71,7 +92,8 @@ impl LineFile {
             .append(true)
             .open(&path)
             .map_err(io("open", &path))?;
-        Ok(LineFile { file, path })
+        let len = file.metadata().map_err(io("read", &path))?.len();
+        Ok(LineFile { file, path, len })
     }
 
     fn append(&mut self, line: &str) -> Result<(), ArtifactError> {
@@ -79,16 +101,37 @@ impl LineFile {
         let mut buf = String::with_capacity(line.len() + 1);
         buf.push_str(line);
         buf.push('\n');
-        self.file
-            .write_all(buf.as_bytes())
-            .and_then(|()| self.file.flush())
-            .map_err(io("append to", &self.path))
+        match failpoint::write_all(&mut self.file, buf.as_bytes()).and_then(|()| self.file.flush())
+        {
+            Ok(()) => {
+                self.len += buf.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                // Best effort: a device that takes no bytes takes no cut either.
+                let _ = self.file.set_len(self.len);
+                Err(io("append to", &self.path)(e))
+            }
+        }
     }
+}
+
+/// The length in bytes of each append-only file at a commit point: a
+/// checkpoint records them, and `--resume` cuts the files back to them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileLengths {
+    pub events: u64,
+    pub memory: u64,
+    pub llm: u64,
+    pub iterations: u64,
+    pub timings: u64,
 }
 
 /// A run directory being written.
 pub struct RunDir {
     root: PathBuf,
+    /// Held while this value lives (removed on drop).
+    _lock: RunLock,
     events: LineFile,
     memory: LineFile,
     llm: LineFile,
@@ -105,6 +148,8 @@ pub const TIMINGS_FILE: &str = "timings.csv";
 pub const CONTROLLER_FILE: &str = "controller.json";
 pub const SUMMARY_FILE: &str = "summary.json";
 pub const CHECKPOINT_DIR: &str = "checkpoint";
+pub const RUN_FILE: &str = "run.json";
+pub const LOCK_FILE: &str = "run.lock";
 
 impl RunDir {
     /// Creates `<out>/<name>/<timestamp>-s<seed>/` (with a numeric suffix if
@@ -125,10 +170,11 @@ impl RunDir {
             root = parent.join(format!("{stamp}-s{seed}-{n}"));
         }
         fs::create_dir(&root).map_err(io("create", &root))?;
+        let lock = RunLock::acquire(&root)?;
         let checkpoints = root.join(CHECKPOINT_DIR);
         fs::create_dir(&checkpoints).map_err(io("create", &checkpoints))?;
         write_atomic(&root.join(WORKFLOW_FILE), workflow_toml.as_bytes())?;
-        let mut dir = RunDir::open_files(root)?;
+        let mut dir = RunDir::open_files(root, lock)?;
         dir.iterations
             .append(&IterationMetrics::CSV_HEADER.join(","))?;
         dir.timings
@@ -136,10 +182,18 @@ impl RunDir {
         Ok(dir)
     }
 
-    /// Opens an existing run directory to continue it (`--resume`): keeps
-    /// the first `keep_iterations` rows of `iterations.csv` (and
-    /// `timings.csv`) and appends after them.
-    pub fn reopen(root: &Path, keep_iterations: usize) -> Result<RunDir, ArtifactError> {
+    /// Opens an existing run directory to continue it (`--resume`) after
+    /// row `kept_rows - 1`, whose checkpoint recorded `lengths`: every
+    /// append-only file is cut back to its recorded length, so what ran
+    /// after that commit (and a line a kill cut short) is written again,
+    /// once. A checkpoint from before crto recorded lengths keeps the first
+    /// `kept_rows` rows of the CSVs and cuts a torn last line off the JSONL
+    /// files.
+    pub fn reopen(
+        root: &Path,
+        kept_rows: usize,
+        lengths: Option<&FileLengths>,
+    ) -> Result<RunDir, ArtifactError> {
         for (file, missing) in [
             (WORKFLOW_FILE, "workflow.toml"),
             (EVENTS_FILE, "events.jsonl"),
@@ -151,26 +205,38 @@ impl RunDir {
                 });
             }
         }
-        // Rows of iterations that ran after the checkpoint are dropped: the
-        // resumed run writes them again.
-        for (file, header) in [
-            (ITERATIONS_FILE, IterationMetrics::CSV_HEADER.join(",")),
-            (TIMINGS_FILE, IterationMetrics::TIMINGS_HEADER.join(",")),
-        ] {
-            let path = root.join(file);
-            let text = fs::read_to_string(&path).unwrap_or_default();
-            let mut body = header + "\n";
-            for line in text.lines().skip(1).take(keep_iterations) {
-                body.push_str(line);
-                body.push('\n');
+        let lock = RunLock::acquire(root)?;
+        match lengths {
+            Some(lengths) => {
+                for (file, len) in lengths.by_file() {
+                    cut_to(&root.join(file), len)?;
+                }
             }
-            write_atomic(&path, body.as_bytes())?;
+            None => {
+                for (file, header) in [
+                    (ITERATIONS_FILE, IterationMetrics::CSV_HEADER.join(",")),
+                    (TIMINGS_FILE, IterationMetrics::TIMINGS_HEADER.join(",")),
+                ] {
+                    let path = root.join(file);
+                    let text = fs::read_to_string(&path).unwrap_or_default();
+                    let mut body = header + "\n";
+                    for line in text.lines().skip(1).take(kept_rows) {
+                        body.push_str(line);
+                        body.push('\n');
+                    }
+                    write_atomic(&path, body.as_bytes())?;
+                }
+                for file in [EVENTS_FILE, MEMORY_FILE, LLM_FILE] {
+                    cut_torn_line(&root.join(file))?;
+                }
+            }
         }
-        RunDir::open_files(root.to_path_buf())
+        RunDir::open_files(root.to_path_buf(), lock)
     }
 
-    fn open_files(root: PathBuf) -> Result<RunDir, ArtifactError> {
+    fn open_files(root: PathBuf, lock: RunLock) -> Result<RunDir, ArtifactError> {
         Ok(RunDir {
+            _lock: lock,
             events: LineFile::open(root.join(EVENTS_FILE))?,
             memory: LineFile::open(root.join(MEMORY_FILE))?,
             llm: LineFile::open(root.join(LLM_FILE))?,
@@ -182,6 +248,17 @@ impl RunDir {
 
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// The append-only files' lengths now (a checkpoint records them).
+    pub fn lengths(&self) -> FileLengths {
+        FileLengths {
+            events: self.events.len,
+            memory: self.memory.len,
+            llm: self.llm.len,
+            iterations: self.iterations.len,
+            timings: self.timings.len,
+        }
     }
 
     pub fn append_event(&mut self, event: &RunEvent) -> Result<(), ArtifactError> {
@@ -241,12 +318,61 @@ pub(super) fn checkpoint_name(iteration: usize) -> String {
     format!("iter-{iteration:04}.json")
 }
 
+impl FileLengths {
+    fn by_file(&self) -> [(&'static str, u64); 5] {
+        [
+            (EVENTS_FILE, self.events),
+            (MEMORY_FILE, self.memory),
+            (LLM_FILE, self.llm),
+            (ITERATIONS_FILE, self.iterations),
+            (TIMINGS_FILE, self.timings),
+        ]
+    }
+}
+
+/// Cuts `path` back to `len` bytes; a file shorter than its checkpoint
+/// says was changed by something other than crto.
+fn cut_to(path: &Path, len: u64) -> Result<(), ArtifactError> {
+    let file = match OpenOptions::new().write(true).open(path) {
+        Ok(file) => file,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && len == 0 => return Ok(()),
+        Err(e) => return Err(io("open", path)(e)),
+    };
+    let now = file.metadata().map_err(io("read", path))?.len();
+    if now < len {
+        return Err(ArtifactError::Corrupt {
+            path: path.to_path_buf(),
+            message: format!(
+                "it holds {now} bytes, but the checkpoint was written when it held {len}; \
+                 something other than crto shortened it, so the run cannot be resumed \
+                 safely: start it again"
+            ),
+        });
+    }
+    file.set_len(len).map_err(io("cut back", path))
+}
+
+/// Cuts a last line without its newline (a kill mid-write) off `path`.
+fn cut_torn_line(path: &Path) -> Result<(), ArtifactError> {
+    let Ok(bytes) = fs::read(path) else {
+        return Ok(());
+    };
+    let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    if whole < bytes.len() {
+        cut_to(path, whole as u64)?;
+    }
+    Ok(())
+}
+
+/// Writes `path` whole or not at all: to `<path>.tmp`, then renamed. A
+/// failed write removes the temporary file and names `path`.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ArtifactError> {
     let tmp = path.with_extension("tmp");
-    let mut file = File::create(&tmp).map_err(io("write", &tmp))?;
-    file.write_all(bytes)
-        .and_then(|()| file.flush())
-        .map_err(io("write", &tmp))?;
-    drop(file);
-    fs::rename(&tmp, path).map_err(io("write", path))
+    let written = File::create(&tmp)
+        .and_then(|mut file| failpoint::write_all(&mut file, bytes).and_then(|()| file.flush()))
+        .and_then(|()| fs::rename(&tmp, path));
+    written.map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        io("write", path)(e)
+    })
 }

@@ -69,6 +69,7 @@ impl<'a> Emitter<'a> {
     /// Writes an iteration's row and emits its event.
     pub fn iteration(&mut self, metrics: &IterationMetrics) -> Result<(), RunError> {
         self.dir.append_iteration(metrics)?;
+        super::failpoint::failpoint("after-row", metrics.iteration);
         self.emit(RunEventKind::IterationFinished(metrics.clone()))
     }
 }

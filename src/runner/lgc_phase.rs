@@ -13,10 +13,12 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::RunError;
+use super::artifacts::FileLengths;
 use super::control::Control;
 use super::crto::{LlmPrefix, ReplayThen};
 use super::emitter::Emitter;
 use super::events::{IterationMetrics, Phase};
+use super::failpoint::failpoint;
 use super::metrics::BatchMetrics;
 use super::optimizer::{LgcPolicy, TrajectoryOptimizer};
 use super::record::{record_batch, sample_set, trajectory_costs};
@@ -33,6 +35,10 @@ pub struct Checkpoint<O = Lgc> {
     /// The optimiser's whole state (the key is `lgc` in the files).
     #[serde(rename = "lgc")]
     pub optimizer: O,
+    /// The append-only files' lengths when this checkpoint was taken
+    /// (absent in checkpoints of older crto builds).
+    #[serde(default)]
+    pub files: Option<FileLengths>,
 }
 
 /// Settings of the loop that are not the optimiser's.
@@ -99,6 +105,7 @@ pub fn run_loop<O: TrajectoryOptimizer>(
         let samples = sample_set(&rollouts)?;
         let costs = trajectory_costs(cost, &samples);
         record_batch(emitter, Phase::Lqr, Some(iteration), &rollouts, &costs)?;
+        failpoint("after-batch", iteration);
         let batch = BatchMetrics::of(&rollouts);
         let row = |sample_cost: f64, fit_s: f64, optimize_s: f64| IterationMetrics {
             iteration,
@@ -154,18 +161,23 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             },
             Err(e) => return Err(e.into()),
         };
-        // The row before the checkpoint: a kill between the two resumes
-        // from the previous checkpoint, which trims this row and writes it
-        // again; the other order would lose it for good.
+        // The commit order (see `artifacts`): the row, then the checkpoint
+        // with every file's length. A kill before the checkpoint's rename
+        // resumes from the previous one, which cuts this iteration's lines
+        // off and writes them again.
         emitter.iteration(&metrics)?;
+        failpoint("before-checkpoint", iteration);
+        let files = Some(emitter.dir().lengths());
         emitter.checkpoint(
             iteration,
             &Checkpoint {
                 iteration,
                 optimizer: lgc.clone(),
+                files,
             },
             lgc.controller(),
         )?;
+        failpoint("after-checkpoint", iteration);
         on_iteration(&metrics);
     }
     Ok(match evaluation {

@@ -11,6 +11,7 @@ use super::emitter::Emitter;
 use super::events::Phase;
 use super::record::{StepOf, record_rollout, record_step};
 use super::rollout::Rollout;
+use crate::llm::LlmError;
 use crate::sim::Env;
 
 /// Runs the agent for `steps` steps from a reset with `seed`, recording each
@@ -34,9 +35,13 @@ pub fn run_llm_phase(
         if control.checkpoint() {
             return Ok(None);
         }
-        let action = agent
-            .act(t, &feedback[t], emitter)?
-            .map(|a| a.clamp(-1.0, 1.0));
+        let action = match agent.act(t, &feedback[t], emitter) {
+            Ok(action) => action.map(|a| a.clamp(-1.0, 1.0)),
+            // A stop cancelled the request in flight: the run is
+            // interrupted, not failed.
+            Err(RunError::Llm(LlmError::Cancelled { .. })) => return Ok(None),
+            Err(e) => return Err(e),
+        };
         let next = env.step(action)?;
         record_step(emitter, of, t, &feedback[t], &action, &next)?;
         feedback.push(next);

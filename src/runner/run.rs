@@ -19,6 +19,7 @@ use super::llm_phase::run_llm_phase;
 use super::metrics::BatchMetrics;
 use super::optimizer::TrajectoryOptimizer;
 use super::plan::{MethodPlan, initial_controller, task_spec};
+use super::provenance::{Start, record_end, record_start};
 use super::rollout::{Sampler, state_of};
 use super::run_files::RunFiles;
 use super::task_cost::task_cost;
@@ -35,6 +36,8 @@ pub struct RunOptions {
     pub resume: Option<PathBuf>,
     /// The success rate that counts as solved in the summary.
     pub target_success: f64,
+    /// The command line that started this process (for `run.json`).
+    pub command_line: Vec<String>,
 }
 
 /// Runs a validated workflow: plans the method once ([`MethodPlan`]), opens
@@ -50,7 +53,9 @@ pub fn run_workflow(
     let spec = task_spec(wf);
     let plan = MethodPlan::of(wf, &spec);
     let agent = match plan.llm_steps {
-        Some(_) => Some(llm_agent(&wf.llm, &wf.prompts, &spec).map_err(RunError::from)?),
+        Some(_) => Some(
+            llm_agent(&wf.llm, &wf.prompts, &spec, control.stop_flag()).map_err(RunError::from)?,
+        ),
         None => None,
     };
     let model = Arc::new(Model::from_xml(&wf.task.scene).map_err(RunError::from)?);
@@ -68,7 +73,8 @@ pub fn run_workflow(
                 files.latest_checkpoint().map_err(RunError::from)?;
             let previous = files.summary().ok();
             // Rows 0..=k are done; the run continues at row k + 1.
-            let dir = RunDir::reopen(root, k + 1).map_err(RunError::from)?;
+            let dir =
+                RunDir::reopen(root, k + 1, checkpoint.files.as_ref()).map_err(RunError::from)?;
             (
                 dir,
                 checkpoint.optimizer,
@@ -126,6 +132,15 @@ pub fn run_workflow(
         .write_json(SUMMARY_FILE, &summary)
         .map_err(RunError::from)?;
 
+    let start = Start::now(
+        wf,
+        &options.command_line,
+        resumed_after,
+        sampler.threads(),
+        plan.llm_steps.is_some() && resumed_after.is_none(),
+    );
+    let mut provenance = record_start(emitter.dir(), start).map_err(RunError::from)?;
+
     let started = RunEventKind::RunStarted {
         name: wf.name.clone(),
         method: wf.method,
@@ -162,17 +177,28 @@ pub fn run_workflow(
         set_final(&mut summary, evaluation);
     }
     summary.wall_s = emitter.elapsed_s();
-    emitter
+    let recorded = emitter
         .dir()
         .write_json(SUMMARY_FILE, &summary)
-        .map_err(RunError::from)?;
-    emitter.emit(RunEventKind::RunFinished(summary.clone()))?;
-    match result {
-        Ok(_) => Ok(summary),
-        Err(e) => Err(RunFailure::Failed {
+        .and_then(|()| record_end(emitter.dir(), &mut provenance, summary.outcome.label()))
+        .map_err(RunError::from)
+        .and_then(|()| emitter.emit(RunEventKind::RunFinished(summary.clone())));
+    match (result, recorded) {
+        (Ok(_), Ok(())) => Ok(summary),
+        (Ok(_), Err(e)) => Err(e.into()),
+        // The error that stopped the run is the one to report, not a
+        // later one from recording it (a full disk fails both).
+        (Err(e), Ok(())) => Err(RunFailure::Failed {
             error: e,
             summary: Box::new(summary),
         }),
+        (Err(e), Err(also)) => {
+            eprintln!("warning: the run's end could not be recorded either: {also}");
+            Err(RunFailure::Failed {
+                error: e,
+                summary: Box::new(summary),
+            })
+        }
     }
 }
 

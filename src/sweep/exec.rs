@@ -2,13 +2,17 @@
 
 use std::fs;
 use std::io::Write;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::time::Instant;
 
+use nix::sys::signal::Signal;
+use nix::unistd::Pid;
 use serde::{Deserialize, Serialize};
+use signal_hook::iterator::Signals;
 
 use super::state::{RunRecord, RunState, run_state};
 use super::{LOG_FILE, RUN_FILE, SweepRun, run_args, shell_quote};
@@ -36,19 +40,44 @@ pub struct IndexLine {
 
 pub(super) static STOP: AtomicBool = AtomicBool::new(false);
 
-/// Ctrl-C: no new runs; the runs in flight (which get the terminal's
-/// Ctrl-C too) stop after their rollouts. A second Ctrl-C exits at once.
-pub(super) fn install_ctrl_c() {
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("crto sweep: aborted");
-            std::process::exit(130);
-        }
-        eprintln!(
-            "crto sweep: stopping: no new runs, the runs in flight stop after their rollouts \
-             (Ctrl-C again to abort)"
-        );
-    });
+/// The signal that stopped the sweep (0: none yet).
+pub(super) static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// The pids of the runs in flight, to pass a signal on to.
+static CHILDREN: Mutex<Vec<u32>> = Mutex::new(Vec::new());
+
+/// Ctrl-C, SIGTERM, SIGHUP: no new runs; the signal is passed on to each
+/// run in flight (each in its own process group, so a terminal's Ctrl-C
+/// reaches it once, through the sweep), which stops after its rollouts. A
+/// second signal exits at once; the runs, which die with the sweep
+/// (`--sweep-parent`), then stop the same way.
+pub(super) fn install_signals() {
+    let Ok(mut signals) = Signals::new(crate::cli::STOP_SIGNALS) else {
+        return;
+    };
+    let _ = std::thread::Builder::new()
+        .name("crto-sweep-signals".into())
+        .spawn(move || {
+            for signal in signals.forever() {
+                let name = crate::cli::signal_name(signal);
+                if STOP.swap(true, Ordering::SeqCst) {
+                    eprintln!("crto sweep: {name} again: aborted");
+                    std::process::exit(128 + signal);
+                }
+                STOP_SIGNAL.store(signal, Ordering::SeqCst);
+                let children = CHILDREN.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                for pid in &children {
+                    if let (Ok(pid), Ok(sig)) = (i32::try_from(*pid), Signal::try_from(signal)) {
+                        let _ = nix::sys::signal::kill(Pid::from_raw(pid), sig);
+                    }
+                }
+                eprintln!(
+                    "crto sweep: {name}: no new runs; {} run(s) in flight stop after their \
+                     rollouts ({name} again to abort)",
+                    children.len()
+                );
+            }
+        });
 }
 
 /// What became of the runs of this sweep process.
@@ -164,13 +193,26 @@ impl Exec {
         self.progress(run, &start_text);
         let started = Instant::now();
         let stderr = log_file.try_clone().map_err(io("open", &log))?;
-        let status = Command::new(&self.exe)
+        let mut child = Command::new(&self.exe)
             .args(&words)
+            .arg("--sweep-parent")
+            .arg(std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(log_file)
             .stderr(stderr)
-            .status()
+            .process_group(0)
+            .spawn()
             .map_err(io("start", &self.exe))?;
+        CHILDREN
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(child.id());
+        let status = child.wait();
+        CHILDREN
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|&pid| pid != child.id());
+        let status = status.map_err(io("wait for", &self.exe))?;
         let wall_s = started.elapsed().as_secs_f64();
         let exit_code = status.code();
         let (run_dir, summary) = match run_state(&run.dir) {
@@ -191,7 +233,8 @@ impl Exec {
         if outcome == "running" || (exit_code != Some(0) && outcome == "completed") {
             outcome = "failed".into();
         }
-        if exit_code == Some(130) {
+        // 128 + SIGINT, SIGTERM or SIGHUP: the run stopped on a signal.
+        if matches!(exit_code, Some(130 | 143 | 129)) {
             outcome = "interrupted".into();
         }
         {

@@ -52,7 +52,7 @@ use crate::error::Error;
 use crate::runner::plan::MujocoInspector;
 use crate::workflow::{self, Overrides};
 pub use exec::IndexLine;
-use exec::{Exec, STOP, Tally, install_ctrl_c};
+use exec::{Exec, STOP, STOP_SIGNAL, Tally, install_signals};
 use experiment::Experiment;
 use grid::{Assignment, Axis};
 pub use state::RESULT_NEUTRAL_KEYS;
@@ -383,7 +383,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
         lock: Mutex::new(()),
         tally: Mutex::new(Tally::default()),
     };
-    install_ctrl_c();
+    install_signals();
     let next = AtomicUsize::new(0);
     let workers = args.jobs.min(mine.len()).max(1);
     let result: Result<(), Error> = std::thread::scope(|scope| {
@@ -426,7 +426,12 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
     }
     eprintln!("{line}; index {}", exec.index_path.display());
     if tally.interrupted > 0 || not_started > 0 {
-        return Err(Error::SweepInterrupted);
+        return Err(Error::SweepInterrupted {
+            signal: match STOP_SIGNAL.load(Ordering::SeqCst) {
+                0 => None,
+                s => Some(s),
+            },
+        });
     }
     if tally.failed > 0 {
         return Err(Error::Failed(format!(

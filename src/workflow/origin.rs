@@ -68,6 +68,14 @@ impl Origins {
         }
     }
 
+    /// The keys some layer set (not left at the built-in default), sorted.
+    pub fn set_keys(&self) -> impl Iterator<Item = (&str, &Origin)> {
+        self.entries
+            .iter()
+            .filter(|(_, e)| e.origin != Origin::Default)
+            .map(|(k, e)| (k.as_str(), &e.origin))
+    }
+
     /// A string value as its layer wrote it (for paths: before resolution).
     pub fn written(&self, key: &str) -> Option<&str> {
         self.entries.get(key)?.written.as_deref()

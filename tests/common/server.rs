@@ -4,6 +4,7 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
@@ -45,30 +46,39 @@ pub struct Seen {
     pub body: String,
 }
 
+impl Seen {
+    fn is_models(&self) -> bool {
+        self.head
+            .first()
+            .is_some_and(|l| l.starts_with("GET ") && l.contains("/models"))
+    }
+}
+
 pub struct Server {
     pub addr: SocketAddr,
     pub seen: Arc<Mutex<Vec<Seen>>>,
 }
 
 impl Server {
-    /// Answers the i-th connection with `script[i]` (the last one repeats),
-    /// for at most 30 s.
+    /// Answers the i-th chat request with `script[i]` (the last one
+    /// repeats), for at most 30 s. `GET /v1/models` (what crto asks for a
+    /// run's provenance) is answered with one model, [`MODEL_ID`], and
+    /// takes no turn of the script.
     pub fn start(script: Vec<Canned>) -> Server {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         listener.set_nonblocking(true).unwrap();
         let addr = listener.local_addr().unwrap();
         let seen = Arc::new(Mutex::new(Vec::new()));
         let log = seen.clone();
+        let script = Arc::new(script);
+        let turn = Arc::new(AtomicUsize::new(0));
         thread::spawn(move || {
             let deadline = Instant::now() + Duration::from_secs(30);
-            let mut n = 0;
             while Instant::now() < deadline {
                 match listener.accept() {
                     Ok((stream, _)) => {
-                        let canned = script[n.min(script.len() - 1)].clone();
-                        n += 1;
-                        let log = log.clone();
-                        thread::spawn(move || answer(stream, canned, log));
+                        let (log, script, turn) = (log.clone(), script.clone(), turn.clone());
+                        thread::spawn(move || answer(stream, &script, &turn, log));
                     }
                     Err(_) => thread::sleep(Duration::from_millis(5)),
                 }
@@ -81,12 +91,23 @@ impl Server {
         format!("http://{}/v1", self.addr)
     }
 
+    /// The chat requests, in order.
     pub fn requests(&self) -> Vec<Seen> {
-        self.seen.lock().unwrap().clone()
+        let seen = self.seen.lock().unwrap();
+        seen.iter().filter(|s| !s.is_models()).cloned().collect()
+    }
+
+    /// The `GET /v1/models` requests.
+    pub fn model_requests(&self) -> Vec<Seen> {
+        let seen = self.seen.lock().unwrap();
+        seen.iter().filter(|s| s.is_models()).cloned().collect()
     }
 }
 
-pub fn answer(stream: TcpStream, canned: Canned, log: Arc<Mutex<Vec<Seen>>>) {
+/// The model the canned server lists at `/v1/models`.
+pub const MODEL_ID: &str = "canned-model";
+
+fn answer(stream: TcpStream, script: &[Canned], turn: &AtomicUsize, log: Arc<Mutex<Vec<Seen>>>) {
     stream.set_nonblocking(false).unwrap();
     stream
         .set_read_timeout(Some(Duration::from_secs(5)))
@@ -110,6 +131,24 @@ pub fn answer(stream: TcpStream, canned: Canned, log: Arc<Mutex<Vec<Seen>>>) {
     }
     let mut body = vec![0; length];
     reader.read_exact(&mut body).unwrap();
+    let models = Seen {
+        head: head.clone(),
+        body: String::new(),
+    }
+    .is_models();
+    let canned = if models {
+        Canned {
+            status: 200,
+            headers: vec![],
+            body:
+                serde_json::json!({"object": "list", "data": [{"id": MODEL_ID, "object": "model"}]})
+                    .to_string(),
+            delay: Duration::ZERO,
+        }
+    } else {
+        let n = turn.fetch_add(1, Ordering::SeqCst);
+        script[n.min(script.len() - 1)].clone()
+    };
     log.lock().unwrap().push(Seen {
         head,
         body: String::from_utf8_lossy(&body).into_owned(),
