@@ -6,7 +6,7 @@
 //! installation.
 //!
 //! It also embeds the git commit the binary was built from
-//! (`CRTO_GIT_COMMIT`, "unknown" outside a git checkout) for each run's
+//! (`BUILD_GIT_COMMIT`, "unknown" outside a git checkout) for each run's
 //! `run.json`.
 
 use std::env;
@@ -46,7 +46,7 @@ fn main() {
             println!("cargo:rerun-if-changed={path}");
         }
     }
-    println!("cargo:rustc-env=CRTO_GIT_COMMIT={}", git_commit());
+    println!("cargo:rustc-env=BUILD_GIT_COMMIT={}", git_commit());
     println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE_DIR");
     println!("cargo:rerun-if-env-changed=MUJOCO_LIB_DIR");
 

@@ -29,6 +29,13 @@ use crate::workflow::{self, Overrides, Workflow};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// More log lines on stderr: -v info, -vv debug (RUST_LOG overrides;
+    /// each run's crto.log has them all).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only errors on stderr, no warnings.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -139,6 +146,11 @@ pub fn run<T: Into<std::ffi::OsString> + Clone>(
     let command = Cli::command().version(version());
     let matches = command.try_get_matches_from(args)?;
     let cli = Cli::from_arg_matches(&matches)?;
+    crate::log::init(if cli.quiet {
+        -1
+    } else {
+        cli.verbose.min(2) as i8
+    });
     match cli.command {
         Command::Run(args) => run_command(&args, out),
         Command::Check(args) => check_command(&args, out),
@@ -156,8 +168,9 @@ fn check_command(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
     };
     let wf = workflow::check(&args.file, &overrides, &MujocoInspector)?;
     for warning in wf.warnings() {
-        eprintln!("warning: {warning}");
+        tracing::warn!("{warning}");
     }
+    crate::runner::plan::preflight(&wf).map_err(RunFailure::Setup)?;
     let text = if args.print && args.origin {
         with_origins(&wf)
     } else if args.print {
@@ -215,8 +228,8 @@ pub fn stop_control() -> Arc<Control> {
                                 eprintln!("crto: {name} again: aborted");
                                 std::process::exit(128 + signal);
                             }
-                            eprintln!(
-                                "crto: {name}: stopping after the rollouts in flight \
+                            tracing::warn!(
+                                "{name}: stopping after the rollouts in flight \
                                  ({name} again to abort)"
                             );
                         }
@@ -296,7 +309,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         refuse_changed_results(dir, &file, &wf)?;
     }
     for warning in wf.warnings() {
-        eprintln!("warning: {warning}");
+        tracing::warn!("{warning}");
     }
     let options = RunOptions {
         out: args.out.clone(),
@@ -328,7 +341,10 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         eprintln!("{}", summary_line(&done));
         done
     } else if use_ui {
-        let end = ui::run_live(&wf, &options, control.clone()).map_err(|source| Error::Io {
+        crate::log::mute_stderr(true);
+        let end = ui::run_live(&wf, &options, control.clone());
+        crate::log::mute_stderr(false);
+        let end = end.map_err(|source| Error::Io {
             action: "draw the terminal UI on",
             path: PathBuf::from("<terminal>"),
             source,
@@ -556,7 +572,7 @@ fn plot_command(args: &PlotArgs, out: &mut dyn Write) -> Result<(), Error> {
         &args.run_dirs,
         args.out.as_deref(),
         &args.labels,
-        &mut |w| eprintln!("warning: {w}"),
+        &mut |w| tracing::warn!("{w}"),
     )
     .map_err(report_error)?;
     let text: String = files.iter().map(|f| format!("{}\n", f.display())).collect();
@@ -569,7 +585,7 @@ fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error>
         &args.out,
         &args.by,
         args.baseline.as_deref(),
-        &mut |w| eprintln!("warning: {w}"),
+        &mut |w| tracing::warn!("{w}"),
     )
     .map_err(report_error)?;
     for file in &report.files {

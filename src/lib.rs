@@ -23,6 +23,7 @@ pub mod cli;
 pub mod error;
 pub mod lgc;
 pub mod llm;
+pub mod log;
 pub mod report;
 pub mod runner;
 pub mod sim;

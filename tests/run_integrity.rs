@@ -120,6 +120,16 @@ fn sigterm_and_sighup_stop_after_the_rollouts_in_flight_with_128_plus_the_signal
                 "{starts}"
             );
             assert_eq!(starts[1]["outcome"], "completed");
+            // The job log has both processes' lines.
+            let log = std::fs::read_to_string(dir.join("crto.log")).unwrap();
+            for needle in [
+                "row 1:",
+                "interrupted after",
+                "resumed after row",
+                "completed after 8/8",
+            ] {
+                assert!(log.contains(needle), "no {needle:?} in crto.log:\n{log}");
+            }
         }
     }
 }

@@ -61,7 +61,9 @@ fn unknown_key_from_the_environment_names_the_variable() {
             "w.toml: lqr.iteratons (from environment variable CRTO_LQR__ITERATONS): unknown key \
              (did you mean `iterations`?); allowed keys in [lqr]: iterations, samples, kl_step, \
              min_step_mult, max_step_mult, init, init_var, prior, init_around, prior_ratio, after_replay, llm_prior_weight, max_clusters, \
-             min_samples_per_cluster, max_samples, strength; rename or remove it"
+             min_samples_per_cluster, max_samples, strength; every CRTO_* variable is read as a \
+             workflow key (CRTO_LQR__ITERATIONS sets lqr.iterations), so rename it or remove it \
+             from the environment: unset CRTO_LQR__ITERATONS"
         );
     });
 }

@@ -163,6 +163,19 @@ enum TryError {
     Fatal(LlmError),
 }
 
+/// Whether `base_url` is a URL the client can send to: http or https,
+/// with a host (`crto check` asks, so a typo fails before the run).
+pub fn check_base_url(base_url: &str) -> Result<(), String> {
+    let url = reqwest::Url::parse(base_url).map_err(|e| e.to_string())?;
+    if !matches!(url.scheme(), "http" | "https") {
+        return Err(format!("the scheme is {:?}", url.scheme()));
+    }
+    if url.host_str().is_none_or(str::is_empty) {
+        return Err("it has no host".into());
+    }
+    Ok(())
+}
+
 /// The longest wait between two tries, whatever a server's `Retry-After`
 /// asks for (it is capped by `llm.timeout_s` too).
 pub const MAX_RETRY_WAIT: Duration = Duration::from_secs(60);
@@ -315,8 +328,8 @@ impl OpenAiClient {
                 Err(TryError::Retry { why, retry_after }) => {
                     if attempt + 1 < tries {
                         let wait = self.wait_before_retry(attempt, retry_after);
-                        eprintln!(
-                            "crto: LLM request to {endpoint} failed ({}); try {} of {tries} in {:.1} s",
+                        tracing::warn!(
+                            "LLM request to {endpoint} failed ({}); try {} of {tries} in {:.1} s",
                             excerpt(&why),
                             attempt + 2,
                             wait.as_secs_f64()

@@ -27,6 +27,7 @@ mod setup;
 pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, StillBackend, Usage};
 pub use client::{
     ACTION_GRAMMAR, Cancel, ClientConfig, MAX_RETRY_WAIT, OpenAiClient, Secret, action_json_schema,
+    check_base_url,
 };
 pub use config::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
 pub use error::LlmError;

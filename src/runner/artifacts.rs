@@ -14,6 +14,7 @@
 //!   summary.json         the outcome (rewritten at the end)
 //!   run.json             provenance: command line, overrides, versions, host
 //!   run.lock             while a process writes the directory: its pid and host
+//!   crto.log             the log, with times (`crate::log`), appended by each start
 //! ```
 //!
 //! JSONL and CSV lines are built whole in memory, written with one call and

@@ -42,6 +42,7 @@ impl<'a> Emitter<'a> {
             event,
         };
         self.dir.append_event(&event)?;
+        log_event(&event.event);
         self.sink.emit(&event);
         Ok(())
     }
@@ -71,5 +72,57 @@ impl<'a> Emitter<'a> {
         self.dir.append_iteration(metrics)?;
         super::failpoint::failpoint("after-row", metrics.iteration);
         self.emit(RunEventKind::IterationFinished(metrics.clone()))
+    }
+}
+
+/// The events worth a line in `crto.log` (steps are in the JSONL files).
+fn log_event(event: &RunEventKind) {
+    match event {
+        RunEventKind::RunStarted {
+            name,
+            method,
+            task,
+            seed,
+            run_dir,
+            resumed_after,
+            ..
+        } => tracing::info!(
+            "{name}: {method} on {task}, seed {seed}, in {run_dir}{}",
+            resumed_after.map_or_else(String::new, |k| format!(", resumed after row {k}"))
+        ),
+        RunEventKind::IterationFinished(m) => tracing::info!(
+            "row {}: success any {:.2} last {:.2}, goalDist last {:.4}, cost {:.1}, eta {:.3e}, kl {:.3}{}",
+            m.iteration,
+            m.success_any,
+            m.success_last,
+            m.goal_dist_last,
+            m.sample_cost,
+            m.eta,
+            m.kl,
+            m.skipped
+                .as_deref()
+                .map_or_else(String::new, |s| format!(" ({s})"))
+        ),
+        RunEventKind::LlmReplied {
+            step,
+            attempt,
+            parse,
+            latency_s,
+            prompt_tokens,
+            cached_tokens,
+            completion_tokens,
+            ..
+        } => tracing::debug!(
+            "LLM step {step} attempt {attempt}: {parse:?} in {latency_s:.2} s, tokens {prompt_tokens} prompt ({cached_tokens} cached), {completion_tokens} completion"
+        ),
+        RunEventKind::RunFinished(summary) => tracing::info!(
+            "{}: {} after {}/{} updates in {:.1} s",
+            summary.name,
+            summary.outcome.label(),
+            summary.iterations_completed,
+            summary.iterations_planned,
+            summary.wall_s
+        ),
+        RunEventKind::StepTaken { .. } | RunEventKind::RolloutFinished { .. } => {}
     }
 }

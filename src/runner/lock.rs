@@ -47,8 +47,8 @@ impl RunLock {
                     let holder = Holder::parse(&text);
                     match &holder {
                         Some(h) if h.host == me.host && !alive(h.pid) => {
-                            eprintln!(
-                                "warning: {} was left by crto pid {} on {} (since {}), which is \
+                            tracing::warn!(
+                                "{} was left by crto pid {} on {} (since {}), which is \
                                  no longer running; taking it over",
                                 path.display(),
                                 h.pid,

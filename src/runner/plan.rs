@@ -1,18 +1,40 @@
 //! From a validated [`Workflow`] to what the runner's phases take: the task
-//! spec, the initial controller on crto's state and the method's plan; and
-//! the MuJoCo-backed [`SceneInspector`] that validation reads scenes with.
+//! spec, the initial controller on crto's state and the method's plan; the
+//! MuJoCo-backed [`SceneInspector`] that validation reads scenes with; and
+//! [`preflight`], the run's own set-up without the run, for `crto check`.
 //! (The optimiser's settings are `LqrConfig::lgc_config`, the cost is
 //! `task_cost`.)
 
 use std::path::Path;
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector};
 
 use super::RunError;
+use super::agent::llm_agent;
 use super::rollout::{ACTION_DIM, STATE_DIM, TCP};
 use crate::lgc::{self, HoldGuess, InitKind, LinearGaussianController};
+use crate::llm::Cancel;
 use crate::sim::{self, ACTION_SCALE, Model, ObjKind, TaskSpec};
 use crate::workflow::{self, Method, SceneInspector, Workflow};
+
+/// What `crto run` sets up before its first step, done the same way but
+/// without running: the scene compiled and bound as the env binds it (the
+/// arm's joints and actuators, the mocap weld, the fixture, the sites) and
+/// reset once; for a method with an LLM phase, the provider's backend
+/// built (no request is sent), the prompt templates rendered with the
+/// task's facts and the demos read. `crto check` calls it, so a workflow
+/// that checks is one that starts.
+pub fn preflight(wf: &Workflow) -> Result<(), RunError> {
+    let spec = task_spec(wf);
+    let model = Arc::new(Model::from_xml(&wf.task.scene)?);
+    let mut env = sim::Env::new(model, spec.clone())?;
+    env.reset(wf.seed);
+    if MethodPlan::of(wf, &spec).llm_steps.is_some() {
+        llm_agent(&wf.llm, &wf.prompts, &spec, Cancel::default())?;
+    }
+    Ok(())
+}
 
 /// The task a workflow runs, as the env takes it.
 pub fn task_spec(wf: &Workflow) -> TaskSpec {

@@ -19,7 +19,7 @@ use crate::workflow::Workflow;
 
 /// The git commit crto was built from (`-dirty` when the tree had
 /// changes; "unknown" when built outside git).
-pub const GIT_COMMIT: &str = env!("CRTO_GIT_COMMIT");
+pub const GIT_COMMIT: &str = env!("BUILD_GIT_COMMIT");
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Provenance {

@@ -102,6 +102,13 @@ pub fn run_workflow(
         }
     };
     let run_dir = dir.root().display().to_string();
+    if let Err(e) = crate::log::attach(dir.root()) {
+        tracing::warn!(
+            "cannot write {}: {e}",
+            dir.root().join(crate::log::LOG_FILE).display()
+        );
+    }
+    let _log = DetachOnDrop;
     let mut summary = RunSummary {
         name: wf.name.clone(),
         method: wf.method,
@@ -139,6 +146,16 @@ pub fn run_workflow(
         sampler.threads(),
         plan.llm_steps.is_some() && resumed_after.is_none(),
     );
+    tracing::debug!(
+        "crto {} ({}), MuJoCo {}, {} threads on {} ({}); command line: {}",
+        start.crto_version,
+        start.git_commit,
+        start.mujoco_version,
+        start.threads,
+        start.host,
+        start.os,
+        start.command_line.join(" ")
+    );
     let mut provenance = record_start(emitter.dir(), start).map_err(RunError::from)?;
 
     let started = RunEventKind::RunStarted {
@@ -165,6 +182,9 @@ pub fn run_workflow(
         .emit(started)
         .and_then(|()| phases.run(agent, lgc, cost, &mut emitter, &mut |m| tracker.see(m)));
 
+    if let Err(e) = &result {
+        tracing::error!("the run failed: {e}");
+    }
     summary.outcome = match &result {
         Ok(LoopEnd::Completed { .. }) => RunOutcome::Completed,
         Ok(LoopEnd::Interrupted) => RunOutcome::Interrupted,
@@ -193,7 +213,7 @@ pub fn run_workflow(
             summary: Box::new(summary),
         }),
         (Err(e), Err(also)) => {
-            eprintln!("warning: the run's end could not be recorded either: {also}");
+            tracing::warn!("the run's end could not be recorded either: {also}");
             Err(RunFailure::Failed {
                 error: e,
                 summary: Box::new(summary),
@@ -324,5 +344,14 @@ impl Tracker {
         if let Some(m) = &self.evaluation {
             set_final(summary, m);
         }
+    }
+}
+
+/// Stops writing the run's `crto.log` however `run_workflow` returns.
+struct DetachOnDrop;
+
+impl Drop for DetachOnDrop {
+    fn drop(&mut self) {
+        crate::log::detach();
     }
 }

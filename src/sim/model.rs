@@ -65,7 +65,7 @@ fn install_warning_handler() {
     unsafe extern "C" fn on_warning(msg: *const c_char) {
         // SAFETY: MuJoCo passes a NUL-terminated message.
         let text = unsafe { CStr::from_ptr(msg) }.to_string_lossy();
-        eprintln!("mujoco warning: {}", text.trim());
+        tracing::warn!("MuJoCo: {}", text.trim());
     }
     ONCE.call_once(|| {
         // SAFETY: written once, before any model exists, from one thread

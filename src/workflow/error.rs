@@ -90,6 +90,9 @@ impl Origins {
 /// configuration or usage errors: [`WorkflowError::exit_code`] is 2.
 #[derive(Debug, thiserror::Error)]
 pub enum WorkflowError {
+    /// More than one part of the workflow is wrong: each, one a line.
+    #[error("{} problems:\n{}", .0.len(), .0.iter().map(|e| format!("  - {e}")).collect::<Vec<_>>().join("\n"))]
+    Several(Vec<WorkflowError>),
     #[error("{file}: cannot read the workflow file {resolved}: {source}; check the path")]
     Read {
         file: String,
@@ -105,7 +108,7 @@ pub enum WorkflowError {
         message: String,
     },
 
-    #[error("{at}: unknown key{}; allowed keys {table}: {}; rename or remove it", did_you_mean(.suggestion), .allowed.join(", "))]
+    #[error("{at}: unknown key{}; allowed keys {table}: {}; {}", did_you_mean(.suggestion), .allowed.join(", "), unknown_key_fix(.at))]
     UnknownKey {
         at: Location,
         suggestion: Option<String>,
@@ -207,6 +210,18 @@ impl WorkflowError {
     /// The process exit code: 2, as for every configuration or usage error.
     pub fn exit_code(&self) -> i32 {
         2
+    }
+}
+
+/// What to do about an unknown key: a `CRTO_*` variable is config, so
+/// one left in the shell from something else must be unset.
+fn unknown_key_fix(at: &Location) -> String {
+    match &at.0.origin {
+        Some(Origin::Env(name)) => format!(
+            "every CRTO_* variable is read as a workflow key (CRTO_LQR__ITERATIONS sets \
+             lqr.iterations), so rename it or remove it from the environment: unset {name}"
+        ),
+        _ => "rename or remove it".into(),
     }
 }
 

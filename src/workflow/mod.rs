@@ -14,6 +14,7 @@
 //! and `[run]`. It never touches MuJoCo (scenes are inspected through
 //! [`SceneInspector`]) and knows nothing of `runner`.
 
+mod custom_keys;
 mod error;
 mod explain;
 mod load;

@@ -4,6 +4,9 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
+/// The most characters of a `--set` an origin shows.
+const MAX_SHOWN: usize = 80;
+
 /// The layer that set a value.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Origin {
@@ -22,7 +25,11 @@ impl fmt::Display for Origin {
         match self {
             Origin::File(file) => write!(f, "{file}"),
             Origin::Env(name) => write!(f, "environment variable {name}"),
-            Origin::Set(raw) => write!(f, "--set {raw}"),
+            Origin::Set(raw) => match raw.char_indices().nth(MAX_SHOWN) {
+                // A huge --set is named, not repeated: messages stay short.
+                Some((cut, _)) => write!(f, "--set {}... ({} bytes)", &raw[..cut], raw.len()),
+                None => write!(f, "--set {raw}"),
+            },
             Origin::Default => f.write_str("built-in default"),
         }
     }

@@ -10,9 +10,8 @@ use super::error::WorkflowError;
 use super::explain::add_fix;
 use super::load::{Overrides, load};
 use super::origin::Origins;
-use super::schema::{TaskConfig, TaskKind, Workflow};
+use super::schema::{TaskKind, Workflow};
 use crate::llm::Provider;
-use crate::types::{Choice, GoalAxis};
 
 /// What validation needs to know about a scene. The MuJoCo-backed
 /// implementation is `runner::plan::MujocoInspector`; tests use a fake.
@@ -38,136 +37,45 @@ pub fn check(
 
 /// Checks, in this order, values and required keys, then that referenced
 /// files exist, then the scene. Returns the first problem.
+///
+/// Each part (name, task, LLM, cost, LQR, run, files) is checked even when
+/// an earlier one failed, so one `crto check` reports a problem in each;
+/// the scene is read only when the task and files are sound.
 pub fn validate(workflow: &Workflow, inspector: &dyn SceneInspector) -> Result<(), WorkflowError> {
     let c = Checker {
         origins: &workflow.origins,
     };
-    c.values(workflow)?;
-    c.files(workflow)?;
-    c.scene(workflow, inspector)
-}
-
-/// The keys of `[task]` that only `kind = "custom"` takes, with an example.
-/// One key of a custom task: how to tell it is set, whether it is
-/// required, what it holds and an example line.
-struct CustomKey {
-    name: &'static str,
-    given: fn(&TaskConfig) -> bool,
-    required: bool,
-    expected: fn() -> String,
-    example: &'static str,
-}
-
-const fn key(
-    name: &'static str,
-    given: fn(&TaskConfig) -> bool,
-    required: bool,
-    expected: fn() -> String,
-    example: &'static str,
-) -> CustomKey {
-    CustomKey {
-        name,
-        given,
-        required,
-        expected,
-        example,
+    let w = workflow;
+    let mut parts = vec![c.name(w), c.task(w)];
+    if w.uses_llm() {
+        parts.push(c.llm(w));
     }
-}
-
-fn position() -> String {
-    "a position [x, y, z] in metres".into()
-}
-
-fn site() -> String {
-    "a site name".into()
+    parts.extend([c.cost(w), c.lqr(w), c.run(w), c.files(w)]);
+    let mut errors: Vec<WorkflowError> = parts.into_iter().filter_map(Result::err).collect();
+    if errors.is_empty() {
+        c.scene(w, inspector)?;
+    }
+    match errors.len() {
+        0 => Ok(()),
+        1 => Err(errors.remove(0)),
+        _ => Err(WorkflowError::Several(errors)),
+    }
 }
 
 /// The longest episode (`task.horizon`, `llm.steps`): Meta-World's are 500.
 const MAX_HORIZON: usize = 10_000;
 
+/// The longest workflow `name` (a folder name; file systems allow 255).
+const MAX_NAME: usize = 200;
+
+/// The largest `lqr.init_var`: the initial controller's action variance,
+/// in units of the action scale (1 is a full-range step).
+const MAX_INIT_VAR: f64 = 1e4;
+
 /// The most worker threads `run.threads` may ask for.
 const MAX_THREADS: usize = 1024;
 
-/// The keys of `[task]` that only `kind = "custom"` takes, in file order.
-const CUSTOM_KEYS: [CustomKey; 11] = [
-    key(
-        "tcp_sites",
-        |t| t.tcp_sites.is_some(),
-        true,
-        || "an array of site names (the TCP is their mean)".into(),
-        "tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]",
-    ),
-    key(
-        "object_site",
-        |t| t.object_site.is_some(),
-        true,
-        site,
-        "object_site = \"handle\"",
-    ),
-    key(
-        "goal_site",
-        |t| t.goal_site.is_some(),
-        true,
-        site,
-        "goal_site = \"goal\"",
-    ),
-    key(
-        "goal_axis",
-        |t| t.goal_axis.is_some(),
-        true,
-        || format!("one of: {}", GoalAxis::spellings().join(", ")),
-        "goal_axis = \"y\"",
-    ),
-    key(
-        "success_threshold",
-        |t| t.success_threshold.is_some(),
-        true,
-        || "a distance in metres".into(),
-        "success_threshold = 0.05",
-    ),
-    key(
-        "hand_init",
-        |t| t.hand_init.is_some(),
-        true,
-        position,
-        "hand_init = [0.0, 0.6, 0.2]",
-    ),
-    key(
-        "fixture_body",
-        |t| t.fixture_body.is_some(),
-        true,
-        || "the name of a mocap body".into(),
-        "fixture_body = \"drawer\"",
-    ),
-    key(
-        "object_low",
-        |t| t.object_low.is_some(),
-        true,
-        position,
-        "object_low = [-0.1, 0.9, 0.04]",
-    ),
-    key(
-        "object_high",
-        |t| t.object_high.is_some(),
-        true,
-        position,
-        "object_high = [0.1, 0.9, 0.04]",
-    ),
-    key(
-        "object_joint",
-        |t| t.object_joint.is_some(),
-        false,
-        || "a joint name".into(),
-        "object_joint = \"goal_slidey\"",
-    ),
-    key(
-        "object_joint_init",
-        |t| t.object_joint_init.is_some(),
-        false,
-        || "a joint position".into(),
-        "object_joint_init = 0.0",
-    ),
-];
+use super::custom_keys::{CUSTOM_KEYS, position};
 
 struct Checker<'a> {
     origins: &'a Origins,
@@ -248,21 +156,27 @@ impl Checker<'_> {
         ))
     }
 
-    fn values(&self, w: &Workflow) -> Result<(), WorkflowError> {
-        if w.name.is_empty() || w.name.contains(['/', '\\']) {
+    fn name(&self, w: &Workflow) -> Result<(), WorkflowError> {
+        if w.name.is_empty() || w.name.contains(['/', '\\']) || w.name.len() > MAX_NAME {
+            // A long name is shown cut: the message stays one paragraph.
+            let shown: String = w.name.chars().take(40).collect();
+            let found = match w.name.len() > shown.len() {
+                true => format!("{shown:?}... ({} bytes)", w.name.len()),
+                false => format!("{shown:?}"),
+            };
             return Err(self.invalid(
                 "name",
-                "a non-empty name without `/` (it names the run directory)".into(),
-                format!("{:?}", w.name),
+                format!(
+                    "a non-empty name without `/` of at most {MAX_NAME} bytes (it names the run directory)"
+                ),
+                found,
                 "set name to a word such as \"button-press-lgc\"".into(),
             ));
         }
-        self.task(w)?;
-        if w.uses_llm() {
-            self.llm(w)?;
-        }
-        self.cost(w)?;
-        self.lqr(w)?;
+        Ok(())
+    }
+
+    fn run(&self, w: &Workflow) -> Result<(), WorkflowError> {
         if w.run.threads > MAX_THREADS {
             return Err(self.invalid(
                 "run.threads",
@@ -377,10 +291,10 @@ impl Checker<'_> {
                 ));
             }
         }
-        if !(l.temperature >= 0.0 && l.temperature.is_finite()) {
+        if !(0.0..=2.0).contains(&l.temperature) {
             return Err(self.invalid(
                 "llm.temperature",
-                "a number >= 0".into(),
+                "a number from 0 to 2 (the range OpenAI-compatible servers take)".into(),
                 l.temperature.to_string(),
                 "set llm.temperature to 0 for greedy decoding or a small positive number".into(),
             ));
@@ -398,10 +312,10 @@ impl Checker<'_> {
         }
         match l.provider {
             Provider::Openai => {
-                if !(l.base_url.starts_with("http://") || l.base_url.starts_with("https://")) {
+                if let Err(problem) = crate::llm::check_base_url(&l.base_url) {
                     return Err(self.invalid(
                         "llm.base_url",
-                        "an http:// or https:// URL".into(),
+                        format!("an http:// or https:// URL ({problem})"),
                         format!("{:?}", l.base_url),
                         "set llm.base_url to the server's OpenAI-compatible root, e.g. \"http://127.0.0.1:8080/v1\"".into(),
                     ));
@@ -414,6 +328,15 @@ impl Checker<'_> {
                         "set llm.model to a model the server serves".into(),
                     ));
                 }
+            }
+            Provider::Oracle | Provider::Scripted if w.task.kind == TaskKind::Custom => {
+                return Err(WorkflowError::NotAllowed {
+                    at: self.origins.at("llm.provider"),
+                    reason: "for kind \"custom\"".into(),
+                    fix: "the oracle is a shipped task's scripted expert, and a custom task has none; \
+                          use provider = \"openai\", \"feedback\" or \"replay\""
+                        .into(),
+                });
             }
             Provider::Replay if l.replay.is_none() => {
                 return Err(self.missing(
@@ -469,6 +392,14 @@ impl Checker<'_> {
             ));
         }
         self.positive("lqr.init_var", q.init_var)?;
+        if q.init_var > MAX_INIT_VAR {
+            return Err(self.invalid(
+                "lqr.init_var",
+                format!("a number > 0 and at most {MAX_INIT_VAR:e}"),
+                format!("{:e}", q.init_var),
+                "set lqr.init_var to the initial action variance, e.g. 1.0".into(),
+            ));
+        }
         if !(0.0..=1.0).contains(&q.prior_ratio) {
             return Err(self.invalid(
                 "lqr.prior_ratio",
