@@ -209,3 +209,61 @@ fn an_unknown_crto_variable_says_how_to_unset_it() {
     assert_eq!(out.status.code(), Some(2), "{text}");
     assert!(text.contains("unset CRTO_NOT_A_KEY"), "{text}");
 }
+
+/// The shipped scenes copied into `dir`, with `edit` applied to `file`.
+fn edited_scenes(dir: &Path, file: &str, edit: impl Fn(String) -> String) {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    for entry in std::fs::read_dir(&scenes).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "xml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let name = path.file_name().unwrap().to_str().unwrap();
+            let text = if name == file { edit(text) } else { text };
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+    }
+}
+
+/// A change to a scene file's text.
+type Edit = fn(String) -> String;
+
+#[test]
+fn unnamed_finger_actuators_and_a_fixture_that_is_not_mocap_fail_check() {
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let workflow = format!("{repo}/workflows/button-press-lgc.toml");
+    let cases: [(&str, Edit, &str); 2] = [
+        (
+            "sawyer.xml",
+            |t| t.replace(r#"<position name="r_close" "#, "<position "),
+            "r_close",
+        ),
+        (
+            "button_press.xml",
+            |t| t.replace(r#"<body name="box" mocap="true""#, r#"<body name="box""#),
+            "box",
+        ),
+    ];
+    for (file, edit, needle) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        edited_scenes(dir.path(), file, edit);
+        let scene = format!(
+            "task.scene=\"{}\"",
+            dir.path().join("button_press.xml").display()
+        );
+        both_refuse(dir.path(), &[&workflow, "--set", &scene], needle);
+    }
+}
+
+#[test]
+fn a_prompt_file_that_is_not_utf8_fails_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let role = dir.path().join("role.md");
+    std::fs::write(&role, b"You move the arm \xff\xfe.").unwrap();
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let workflow = format!("{repo}/workflows/button-press-crto.toml");
+    let set = format!("prompts.role=\"{}\"", role.display());
+    let check = crto(dir.path(), &["check", &workflow, "--set", &set]);
+    let text = stderr(&check);
+    assert_eq!(check.status.code(), Some(2), "{text}");
+    assert!(text.contains("role.md"), "{text}");
+}

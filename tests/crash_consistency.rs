@@ -10,7 +10,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::crto;
+use common::{crto, only_run_dir as run_dir, resume};
 use serde_json::Value;
 
 /// The points, in the order one iteration reaches them (as in
@@ -30,16 +30,6 @@ const SHORT: [&str; 6] = [
     "--set",
     "lqr.samples=3",
 ];
-
-fn run_dir(out: &Path) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
-        .map(|d| d.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "one run directory: {dirs:?}");
-    dirs[0].clone()
-}
 
 fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -141,11 +131,7 @@ fn killed_then_resumed(
         dir.join("run.lock").exists(),
         "a SIGKILL leaves its lock behind"
     );
-    let resumed = crto()
-        .args(["run", "--headless", "--resume"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let resumed = resume(&dir, &[]);
     let stderr = String::from_utf8_lossy(&resumed.stderr);
     assert!(resumed.status.success(), "{point}: resume failed: {stderr}");
     assert!(
@@ -201,11 +187,7 @@ fn a_kill_before_the_first_checkpoint_leaves_nothing_to_resume_and_says_so() {
     );
     assert!(!killed.status.success());
     let dir = run_dir(out.path());
-    let resumed = crto()
-        .args(["run", "--headless", "--resume"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let resumed = resume(&dir, &[]);
     let stderr = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(resumed.status.code(), Some(2), "{stderr}");
     assert!(

@@ -7,53 +7,16 @@ mod common;
 #[path = "common/server.rs"]
 mod server;
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::crto;
+use common::{crto, only_run_dir as run_dir, resume, run_until_iteration};
 use serde_json::Value;
 use server::Server;
 
-fn run_dir(out: &Path) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
-        .map(|d| d.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "one run directory: {dirs:?}");
-    dirs[0].clone()
-}
-
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-/// Starts a run with `--json` and returns once row `iteration` is written.
-fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> Child {
-    let mut child = crto()
-        .args(args)
-        .args(["--headless", "--json"])
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = child.stdout.take().unwrap();
-    for line in BufReader::new(stdout).lines() {
-        let event: Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if event["event"]["type"] == "iteration_finished"
-            && event["event"]["iteration"] == iteration
-        {
-            return child;
-        }
-    }
-    panic!(
-        "the run ended ({}) before row {iteration}",
-        child.wait().unwrap()
-    );
 }
 
 fn signal(child: &Child, name: &str) {
@@ -102,11 +65,7 @@ fn sigterm_and_sighup_stop_after_the_rollouts_in_flight_with_128_plus_the_signal
         assert_eq!(starts[0]["outcome"], "interrupted");
         if name == "TERM" {
             // Slurm's requeue: the same command with --resume finishes it.
-            let resumed = crto()
-                .args(["run", "--headless", "--resume"])
-                .arg(&dir)
-                .output()
-                .unwrap();
+            let resumed = resume(&dir, &[]);
             assert!(
                 resumed.status.success(),
                 "{}",
@@ -188,11 +147,7 @@ fn a_second_writer_is_refused_while_the_first_runs() {
     let lock = std::fs::read_to_string(dir.join("run.lock")).unwrap();
     assert!(lock.contains(&format!("pid = {}", first.id())), "{lock}");
     let summary_before = std::fs::read(dir.join("summary.json")).unwrap();
-    let second = crto()
-        .args(["run", "--headless", "--resume"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let second = resume(&dir, &[]);
     let stderr = String::from_utf8_lossy(&second.stderr);
     assert_eq!(second.status.code(), Some(2), "{stderr}");
     assert!(
@@ -208,11 +163,7 @@ fn a_second_writer_is_refused_while_the_first_runs() {
     let (exit, _) = stderr_of(first);
     assert_eq!(exit, Some(143));
     // With the first gone, the directory is free again.
-    let resumed = crto()
-        .args(["run", "--headless", "--resume"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let resumed = resume(&dir, &[]);
     assert!(
         resumed.status.success(),
         "{}",

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use serde_json::Value;
 
 mod common;
-use common::crto;
+use common::{crto, only_run_dir as run_dir, run_until_iteration};
 
 /// Runs a command to completion; on failure shows what it printed.
 fn assert_runs(cmd: &mut Command) {
@@ -24,22 +24,6 @@ fn assert_runs(cmd: &mut Command) {
 
 fn workflow(name: &str) -> String {
     format!("workflows/{name}.toml")
-}
-
-/// The single run directory a run wrote under `out`.
-fn run_dir(out: &Path) -> PathBuf {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
-        .map(|d| d.unwrap().path())
-        .collect();
-    assert_eq!(
-        dirs.len(),
-        1,
-        "one run directory under {}: {dirs:?}",
-        out.display()
-    );
-    dirs.pop().unwrap()
 }
 
 fn read(path: &Path) -> String {
@@ -170,30 +154,6 @@ fn results_do_not_depend_on_the_thread_count() {
     );
 }
 
-/// Starts a run with `--json` and returns once `iteration` has finished.
-fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> std::process::Child {
-    let mut child = crto()
-        .args(args)
-        .args(["--headless", "--json"])
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let stdout = child.stdout.take().unwrap();
-    for line in BufReader::new(stdout).lines() {
-        let event: Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if event["event"]["type"] == "iteration_finished"
-            && event["event"]["iteration"] == iteration
-        {
-            return child;
-        }
-    }
-    let status = child.wait().unwrap();
-    panic!("the run ended ({status}) before iteration {iteration}");
-}
-
 #[test]
 fn a_killed_run_parses_and_resumes_to_the_same_controller() {
     let args = [
@@ -229,6 +189,7 @@ fn a_killed_run_parses_and_resumes_to_the_same_controller() {
     // --set of a result-affecting key is refused (exit 2) and changes
     // nothing; a result-neutral one is taken.
     let before = read(&dir.join("iterations.csv"));
+    let summary_before = read(&dir.join("summary.json"));
     let refused = crto()
         .args(["run", "--headless", "--set", "seed=5", "--resume"])
         .arg(&dir)
@@ -241,6 +202,11 @@ fn a_killed_run_parses_and_resumes_to_the_same_controller() {
         "{stderr}"
     );
     assert_eq!(read(&dir.join("iterations.csv")), before);
+    assert_eq!(
+        read(&dir.join("summary.json")),
+        summary_before,
+        "a refused resume leaves the summary alone"
+    );
     assert_runs(
         crto()
             .args(["run", "--headless", "--set", "run.threads=1", "--resume"])

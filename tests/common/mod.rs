@@ -1,6 +1,9 @@
 //! What the integration tests that drive the `crto` binary share.
+#![allow(dead_code)]
 
-use std::process::Command;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
 
 /// The `crto` binary, run from the repository root (where the shipped
 /// workflows' relative paths start), without the caller's `CRTO_*`
@@ -15,4 +18,48 @@ pub fn crto() -> Command {
         }
     }
     cmd
+}
+
+/// The single run directory a run wrote under `out` (`out/<name>/<run>`).
+pub fn only_run_dir(out: &Path) -> PathBuf {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
+        .map(|d| d.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "one run directory under {}: {dirs:?}", out.display());
+    dirs.pop().unwrap()
+}
+
+/// Starts `crto ARGS --headless --json --out OUT` and returns once row
+/// `iteration` is written (stderr is piped, for the caller to read).
+pub fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> Child {
+    let mut child = crto()
+        .args(args)
+        .args(["--headless", "--json"])
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    for line in BufReader::new(stdout).lines() {
+        let event: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
+        if event["event"]["type"] == "iteration_finished" && event["event"]["iteration"] == iteration {
+            return child;
+        }
+    }
+    let status = child.wait().unwrap();
+    panic!("the run ended ({status}) before row {iteration}");
+}
+
+/// `crto run --headless --resume DIR`, after `sets` (`--set k=v` pairs).
+pub fn resume(dir: &Path, sets: &[&str]) -> Output {
+    let mut cmd = crto();
+    cmd.args(["run", "--headless"]);
+    for set in sets {
+        cmd.args(["--set", set]);
+    }
+    cmd.arg("--resume").arg(dir).output().unwrap()
 }
