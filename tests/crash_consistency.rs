@@ -286,11 +286,7 @@ fn full_disk_case(
         .next()
         .is_some();
     if has_checkpoint {
-        let resumed = crto()
-            .args(["run", "--headless", "--resume"])
-            .arg(&dir)
-            .output()
-            .unwrap();
+        let resumed = resume(&dir, &[]);
         let stderr = String::from_utf8_lossy(&resumed.stderr);
         assert!(
             resumed.status.success(),

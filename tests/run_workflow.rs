@@ -1,9 +1,8 @@
 //! `crto run` end to end: the real binary, real MuJoCo, the shipped
 //! workflows; determinism, kill -9 and resume, Ctrl-C.
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 
 use serde_json::Value;
 

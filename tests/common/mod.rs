@@ -27,7 +27,12 @@ pub fn only_run_dir(out: &Path) -> PathBuf {
         .flat_map(|task| std::fs::read_dir(task.unwrap().path()).unwrap())
         .map(|d| d.unwrap().path())
         .collect();
-    assert_eq!(dirs.len(), 1, "one run directory under {}: {dirs:?}", out.display());
+    assert_eq!(
+        dirs.len(),
+        1,
+        "one run directory under {}: {dirs:?}",
+        out.display()
+    );
     dirs.pop().unwrap()
 }
 
@@ -46,7 +51,9 @@ pub fn run_until_iteration(args: &[&str], out: &Path, iteration: u64) -> Child {
     let stdout = child.stdout.take().unwrap();
     for line in BufReader::new(stdout).lines() {
         let event: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if event["event"]["type"] == "iteration_finished" && event["event"]["iteration"] == iteration {
+        if event["event"]["type"] == "iteration_finished"
+            && event["event"]["iteration"] == iteration
+        {
             return child;
         }
     }
