@@ -6,8 +6,6 @@ use std::sync::Arc;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use serde::Serialize;
-use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGUSR1};
-use signal_hook::iterator::Signals;
 
 use std::io::IsTerminal;
 
@@ -15,7 +13,7 @@ use crate::error::Error;
 use crate::report::Headless;
 use crate::report::headless::summary_line;
 use crate::runner::plan::MujocoInspector;
-use crate::runner::{Control, RunFailure, RunOptions, RunOutcome, run_workflow};
+use crate::runner::{RunFailure, RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
 use crate::ui;
 use crate::workflow::{self, Overrides, Workflow};
@@ -43,7 +41,8 @@ pub enum Command {
     /// Run a workflow (its method: lgc, crto or lcct) in MuJoCo, in the
     /// terminal UI on a terminal, else with progress lines on stderr.
     Run(RunArgs),
-    /// Validate a workflow (schema, files, scene sites) without running it.
+    /// Validate a workflow without running it: schema, ranges, files, the
+    /// scene bound as the run binds it, the prompts rendered, the demos read.
     Check(CheckArgs),
     /// Run the scripted expert of a task and print one JSON line per episode.
     Expert(ExpertArgs),
@@ -59,6 +58,17 @@ pub enum Command {
     /// Run a grid of workflows and overrides (--set seed=1,2,3), or an
     /// experiment file; restarting it runs only what is not completed.
     Sweep(crate::sweep::SweepArgs),
+    /// List the tasks, methods or providers a workflow can name.
+    List {
+        #[arg(value_enum)]
+        what: crate::catalog::Listing,
+    },
+    /// Print a completion script for a shell, e.g.
+    /// `crto completions bash > ~/.local/share/bash-completion/completions/crto`.
+    Completions {
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
 }
 
 #[derive(Debug, clap::Args)]
@@ -159,6 +169,12 @@ pub fn run<T: Into<std::ffi::OsString> + Clone>(
         Command::Plot(args) => plot_command(&args, out),
         Command::Compare(args) => compare_command(&args, out),
         Command::Sweep(args) => sweep_command(&args, out),
+        Command::List { what } => write_stdout(out, &crate::catalog::list(what)),
+        Command::Completions { shell } => {
+            let mut text = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "crto", &mut text);
+            write_stdout(out, &String::from_utf8_lossy(&text))
+        }
     }
 }
 
@@ -204,85 +220,6 @@ fn with_origins(wf: &Workflow) -> String {
             format!("{key} = {value}  # {origin}\n")
         })
         .collect()
-}
-
-/// The control that Ctrl-C, SIGTERM (Slurm at a job's time limit) and
-/// SIGHUP (a closed terminal) stop: the run ends after the rollouts in
-/// flight, an LLM request in flight is cancelled, and the exit code is
-/// 128 + the signal's number (130, 143, 129). A second signal, a second or
-/// more after the first, exits at once.
-pub fn stop_control() -> Arc<Control> {
-    static CONTROL: std::sync::OnceLock<Arc<Control>> = std::sync::OnceLock::new();
-    CONTROL
-        .get_or_init(|| {
-            let control = Arc::new(Control::new());
-            let handler = control.clone();
-            // Without a handler thread the signals keep their default
-            // meaning (the run ends at once, as before crto handled them).
-            if let Ok(mut signals) = Signals::new(STOP_SIGNALS) {
-                let _ = std::thread::Builder::new()
-                    .name("crto-signals".into())
-                    .spawn(move || {
-                        let mut first: Option<std::time::Instant> = None;
-                        for signal in signals.forever() {
-                            let name = signal_name(signal);
-                            // One stop can arrive twice at once (Slurm signals
-                            // every process of a job, and a sweep passes its
-                            // signal on): only a later one aborts.
-                            if first.is_some_and(|t| t.elapsed().as_secs_f64() < 1.0) {
-                                continue;
-                            }
-                            first.get_or_insert_with(std::time::Instant::now);
-                            if handler.request_stop_by_signal(signal) {
-                                eprintln!("crto: {name} again: aborted");
-                                std::process::exit(128 + signal);
-                            }
-                            tracing::warn!(
-                                "{name}: stopping after the rollouts in flight \
-                                 ({name} again to abort)"
-                            );
-                        }
-                    });
-            }
-            control
-        })
-        .clone()
-}
-
-/// A run started by `crto sweep`: when the sweep dies, even by SIGKILL,
-/// the kernel sends the run SIGUSR1, which stops it as SIGTERM would (exit
-/// 143), so no run outlives its sweep; a sweep already gone stops the run
-/// at once. (Not SIGTERM itself: the kernel sends the signal once per
-/// thread of the dying sweep, and a second SIGTERM means "abort".)
-fn die_with_parent(parent: u32, control: &Arc<Control>) {
-    if let Ok(mut signals) = Signals::new([SIGUSR1]) {
-        let control = control.clone();
-        let _ = std::thread::Builder::new()
-            .name("crto-sweep-parent".into())
-            .spawn(move || {
-                for _ in signals.forever() {
-                    if !control.request_stop_by_signal(SIGTERM) {
-                        tracing::warn!(
-                            "the crto sweep that started this run is gone: stopping after the \
-                             rollouts in flight"
-                        );
-                    }
-                }
-            });
-    }
-    let _ = nix::sys::prctl::set_pdeathsig(nix::sys::signal::SIGUSR1);
-    if nix::unistd::getppid().as_raw() != parent as i32 {
-        control.request_stop_by_signal(SIGTERM);
-    }
-}
-
-/// The signals that stop a run or a sweep.
-pub const STOP_SIGNALS: [i32; 3] = [SIGINT, SIGTERM, SIGHUP];
-
-/// `SIGTERM` for 15, and so on.
-pub fn signal_name(signal: i32) -> String {
-    nix::sys::signal::Signal::try_from(signal)
-        .map_or_else(|_| format!("signal {signal}"), |s| s.as_str().to_owned())
 }
 
 /// A resumed run continues with the workflow it started with: `--set` may
@@ -345,9 +282,9 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
             .map(|a| a.to_string_lossy().into_owned())
             .collect(),
     };
-    let control = stop_control();
+    let control = crate::signals::stop_control();
     if let Some(parent) = args.sweep_parent {
-        die_with_parent(parent, &control);
+        crate::signals::die_with_parent(parent, &control);
     }
     let use_ui = !args.headless
         && !args.json

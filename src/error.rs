@@ -28,13 +28,13 @@ pub enum Error {
     /// holds what was done.
     #[error(
         "interrupted{}: the run directory keeps every completed iteration; continue it with crto run --resume RUN_DIR",
-        signal.map(|s| format!(" by {}", crate::cli::signal_name(s))).unwrap_or_default()
+        signal.map(|s| format!(" by {}", crate::signals::signal_name(s))).unwrap_or_default()
     )]
     Interrupted { signal: Option<i32> },
     /// The user stopped a sweep; completed runs are kept, stopped ones resume.
     #[error(
         "interrupted{}: completed runs are kept and stopped ones resume; run the same crto sweep command again to continue",
-        signal.map(|s| format!(" by {}", crate::cli::signal_name(s))).unwrap_or_default()
+        signal.map(|s| format!(" by {}", crate::signals::signal_name(s))).unwrap_or_default()
     )]
     SweepInterrupted { signal: Option<i32> },
     #[error("cannot {action} {}: {source}", path.display())]

@@ -19,6 +19,7 @@
 
 #![deny(unsafe_code)]
 
+pub mod catalog;
 pub mod cli;
 pub mod error;
 pub mod lgc;
@@ -26,6 +27,7 @@ pub mod llm;
 pub mod log;
 pub mod report;
 pub mod runner;
+pub mod signals;
 pub mod sim;
 pub mod sweep;
 pub mod types;

@@ -52,14 +52,14 @@ static CHILDREN: Mutex<Vec<u32>> = Mutex::new(Vec::new());
 /// second signal exits at once; the runs, which die with the sweep
 /// (`--sweep-parent`), then stop the same way.
 pub(super) fn install_signals() {
-    let Ok(mut signals) = Signals::new(crate::cli::STOP_SIGNALS) else {
+    let Ok(mut signals) = Signals::new(crate::signals::STOP_SIGNALS) else {
         return;
     };
     let _ = std::thread::Builder::new()
         .name("crto-sweep-signals".into())
         .spawn(move || {
             for signal in signals.forever() {
-                let name = crate::cli::signal_name(signal);
+                let name = crate::signals::signal_name(signal);
                 if STOP.swap(true, Ordering::SeqCst) {
                     eprintln!("crto sweep: {name} again: aborted");
                     std::process::exit(128 + signal);
