@@ -64,19 +64,35 @@ pub fn init(verbosity: i8) {
         .try_init();
 }
 
-/// Starts writing `dir/crto.log` (appending: a resumed run continues it).
-pub fn attach(dir: &Path) -> std::io::Result<()> {
+/// Starts writing `dir/crto.log` (appending: a resumed run continues it)
+/// until the guard is dropped. One run per process writes a log: while one
+/// is attached, a second run in the same process (tests, an embedding
+/// program) writes none rather than mixing its lines in.
+pub fn attach(dir: &Path) -> std::io::Result<RunLogGuard> {
+    let mut slot = RUN_LOG.lock().unwrap_or_else(|e| e.into_inner());
+    if slot.is_some() {
+        return Ok(RunLogGuard { attached: false });
+    }
     let file = OpenOptions::new()
         .create(true)
         .append(true)
         .open(dir.join(LOG_FILE))?;
-    *RUN_LOG.lock().unwrap_or_else(|e| e.into_inner()) = Some(file);
-    Ok(())
+    *slot = Some(file);
+    Ok(RunLogGuard { attached: true })
 }
 
-/// Stops writing the run's log.
-pub fn detach() {
-    *RUN_LOG.lock().unwrap_or_else(|e| e.into_inner()) = None;
+/// Detaches the run's log when dropped (if [`attach`] attached it).
+#[must_use = "the log is detached when the guard is dropped"]
+pub struct RunLogGuard {
+    attached: bool,
+}
+
+impl Drop for RunLogGuard {
+    fn drop(&mut self) {
+        if self.attached {
+            *RUN_LOG.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        }
+    }
 }
 
 /// Keeps log lines off stderr while `muted` (the terminal UI is up); they

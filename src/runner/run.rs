@@ -102,13 +102,13 @@ pub fn run_workflow(
         }
     };
     let run_dir = dir.root().display().to_string();
-    if let Err(e) = crate::log::attach(dir.root()) {
-        tracing::warn!(
-            "cannot write {}: {e}",
-            dir.root().join(crate::log::LOG_FILE).display()
-        );
-    }
-    let _log = DetachOnDrop;
+    // Detached when run_workflow returns, however it returns.
+    let _log = crate::log::attach(dir.root())
+        .map_err(|e| {
+            let log = dir.root().join(crate::log::LOG_FILE);
+            tracing::warn!("cannot write {}: {e}", log.display());
+        })
+        .ok();
     let mut summary = RunSummary {
         name: wf.name.clone(),
         method: wf.method,
@@ -344,14 +344,5 @@ impl Tracker {
         if let Some(m) = &self.evaluation {
             set_final(summary, m);
         }
-    }
-}
-
-/// Stops writing the run's `crto.log` however `run_workflow` returns.
-struct DetachOnDrop;
-
-impl Drop for DetachOnDrop {
-    fn drop(&mut self) {
-        crate::log::detach();
     }
 }
