@@ -236,3 +236,36 @@ fn q_mid_run_stops_it_interrupted_with_130() {
     assert!(summary["iterations_completed"].as_u64().unwrap() < 50);
     assert_eq!(last_event_type(&dir), "run_finished");
 }
+
+#[test]
+fn sigterm_under_the_ui_stops_the_run_and_leaves_with_143() {
+    let out = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start("term", &run_command(out.path(), 50));
+
+    tmux.wait_for("the first iteration", |s| s.contains("iteration 1 of 50"));
+    // As a scheduler would: SIGTERM to the crto process, nobody at the keys.
+    let pid = tmux.tmux(&["display-message", "-p", "-t", "crto", "#{pane_pid}"]);
+    let shell: u32 = pid.trim().parse().unwrap();
+    let children = Command::new("pgrep")
+        .args(["-P", &shell.to_string()])
+        .output()
+        .unwrap();
+    let crto_pid = String::from_utf8_lossy(&children.stdout)
+        .lines()
+        .next()
+        .expect("crto runs under the pane's shell")
+        .trim()
+        .to_owned();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &crto_pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(wait_for_exit(out.path(), &tmux), "EXIT=143");
+    assert_restored(&tmux);
+    let dir = run_dir(out.path());
+    assert_eq!(summary(&dir)["outcome"], "interrupted");
+    assert_eq!(last_event_type(&dir), "run_finished");
+}

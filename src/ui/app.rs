@@ -113,7 +113,11 @@ pub fn run_loop<B: Backend>(
         drain(state, source);
         terminal.draw(|f| f.render_widget(&*state, f.area()))?;
         frames += 1;
-        if state.should_exit() {
+        // A run a signal stopped (SIGTERM from a scheduler, SIGHUP from a
+        // closed terminal) leaves once it has ended: nobody may be there to
+        // press q.
+        let signalled = control.is_some_and(|c| c.stop_signal().is_some());
+        if state.should_exit() || (signalled && state.finished()) {
             return Ok(LoopEnd {
                 frames,
                 aborted: false,
