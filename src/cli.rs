@@ -297,32 +297,40 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         .and_then(|dir| crate::runner::RunFiles::new(dir).summary().ok())
         .filter(|s| matches!(s.outcome, RunOutcome::Completed));
     let summary = if let Some(done) = completed {
-        eprintln!(
+        crate::say!(
             "crto: {} is completed; nothing to resume",
             args.resume.as_deref().unwrap_or(Path::new("")).display()
         );
-        eprintln!("{}", summary_line(&done));
+        crate::say!("{}", summary_line(&done));
         done
     } else if use_ui {
         crate::log::mute_stderr(true);
         let end = ui::run_live(&wf, &options, control.clone());
         crate::log::mute_stderr(false);
-        let end = end.map_err(|source| Error::Io {
-            action: "draw the terminal UI on",
-            path: PathBuf::from("<terminal>"),
-            source,
+        let end = end.map_err(|source| match control.stop_signal() {
+            // The terminal hung up (SIGHUP) or a signal stopped the run
+            // first: the run has ended and recorded itself (run_live waits
+            // for it); the signal is the news, not the dead terminal.
+            Some(signal) => Error::Interrupted {
+                signal: Some(signal),
+            },
+            None => Error::Io {
+                action: "draw the terminal UI on",
+                path: PathBuf::from("<terminal>"),
+                source,
+            },
         })?;
         match end {
             ui::LiveEnd::Aborted => {
-                eprintln!("crto: aborted");
+                crate::say!("crto: aborted");
                 return Err(Error::Interrupted { signal: None });
             }
             ui::LiveEnd::Run(result) => {
                 // The headless reporter's last line, once the screen is back.
                 match &result {
-                    Ok(summary) => eprintln!("{}", summary_line(summary)),
+                    Ok(summary) => crate::say!("{}", summary_line(summary)),
                     Err(RunFailure::Failed { summary, .. }) => {
-                        eprintln!("{}", summary_line(summary))
+                        crate::say!("{}", summary_line(summary))
                     }
                     Err(_) => {}
                 }
@@ -552,7 +560,7 @@ fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error>
     )
     .map_err(report_error)?;
     for file in &report.files {
-        eprintln!("wrote {}", file.display());
+        crate::say!("wrote {}", file.display());
     }
     write_stdout(out, &report.table)
 }

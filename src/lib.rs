@@ -19,6 +19,16 @@
 
 #![deny(unsafe_code)]
 
+/// `eprintln!` that never panics: a hung-up terminal (SIGHUP) or a closed
+/// pipe must not turn a clean stop into a crash.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 pub mod catalog;
 pub mod cli;
 pub mod error;

@@ -38,7 +38,7 @@ pub fn stop_control() -> Arc<Control> {
                             }
                             first.get_or_insert_with(std::time::Instant::now);
                             if handler.request_stop_by_signal(signal) {
-                                eprintln!("crto: {name} again: aborted");
+                                crate::say!("crto: {name} again: aborted");
                                 std::process::exit(128 + signal);
                             }
                             tracing::warn!(

@@ -269,3 +269,34 @@ fn sigterm_under_the_ui_stops_the_run_and_leaves_with_143() {
     assert_eq!(summary(&dir)["outcome"], "interrupted");
     assert_eq!(last_event_type(&dir), "run_finished");
 }
+
+#[test]
+fn a_closed_terminal_stops_the_run_cleanly_and_leaves_no_process() {
+    let out = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start("hangup", &run_command(out.path(), 50));
+    tmux.wait_for("the first iteration", |s| s.contains("iteration 1 of 50"));
+    // The terminal goes away (the window closed, the ssh link dropped):
+    // the kernel sends the run SIGHUP and its writes fail from then on.
+    tmux.tmux(&["kill-server"]);
+    let dir = run_dir(out.path());
+    let start = Instant::now();
+    let out_arg = out.path().display().to_string();
+    loop {
+        let alive = Command::new("pgrep")
+            .args(["-f", &out_arg])
+            .output()
+            .unwrap();
+        if alive.stdout.is_empty() {
+            break;
+        }
+        assert!(
+            start.elapsed() < WAIT,
+            "crto still runs after its terminal closed"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(summary(&dir)["outcome"], "interrupted");
+    assert_eq!(last_event_type(&dir), "run_finished");
+    let log = std::fs::read_to_string(dir.join("crto.log")).unwrap();
+    assert!(log.contains("SIGHUP: stopping"), "{log}");
+}

@@ -61,7 +61,7 @@ pub(super) fn install_signals() {
             for signal in signals.forever() {
                 let name = crate::signals::signal_name(signal);
                 if STOP.swap(true, Ordering::SeqCst) {
-                    eprintln!("crto sweep: {name} again: aborted");
+                    crate::say!("crto sweep: {name} again: aborted");
                     std::process::exit(128 + signal);
                 }
                 STOP_SIGNAL.store(signal, Ordering::SeqCst);
@@ -71,7 +71,7 @@ pub(super) fn install_signals() {
                         let _ = nix::sys::signal::kill(Pid::from_raw(pid), sig);
                     }
                 }
-                eprintln!(
+                crate::say!(
                     "crto sweep: {name}: no new runs; {} run(s) in flight stop after their \
                      rollouts ({name} again to abort)",
                     children.len()
@@ -106,7 +106,7 @@ impl Exec {
     fn progress(&self, run: &SweepRun, text: &str) {
         let _guard = self.lock.lock().expect("no worker panicked");
         let width = self.total.to_string().len();
-        eprintln!(
+        crate::say!(
             "crto sweep: [{:>width$}/{}] {text}",
             run.index + 1,
             self.total

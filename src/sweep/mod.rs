@@ -351,7 +351,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
             }
         }
         if done > 0 {
-            eprintln!(
+            crate::say!(
                 "crto sweep: {done} of {} runs already completed, not listed",
                 mine.len()
             );
@@ -361,7 +361,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
 
     let shard_text = shard.map_or_else(String::new, |(i, n)| format!(", shard {i}/{n}"));
     let threads_text = threads.map_or_else(String::new, |t| format!(", run.threads = {t} each"));
-    eprintln!(
+    crate::say!(
         "crto sweep: {}: {} of {} runs{shard_text}, {} at a time{threads_text} -> {}",
         plan.name,
         mine.len(),
@@ -424,7 +424,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<(), Error> {
             tally.interrupted
         ));
     }
-    eprintln!("{line}; index {}", exec.index_path.display());
+    crate::say!("{line}; index {}", exec.index_path.display());
     if tally.interrupted > 0 || not_started > 0 {
         return Err(Error::SweepInterrupted {
             signal: match STOP_SIGNAL.load(Ordering::SeqCst) {

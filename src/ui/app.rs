@@ -75,15 +75,57 @@ pub trait InputSource {
     fn poll(&mut self, timeout: Duration) -> io::Result<Option<Event>>;
 }
 
-/// The real terminal.
-pub struct CrosstermInput;
+/// The real terminal, read on a thread of its own: on a terminal that hung
+/// up, crossterm's `poll` can spin without returning, and the UI must
+/// still draw, see the run end and leave.
+pub struct CrosstermInput {
+    events: std::sync::mpsc::Receiver<io::Result<Event>>,
+}
+
+impl CrosstermInput {
+    pub fn new() -> CrosstermInput {
+        let (tx, events) = std::sync::mpsc::channel();
+        let _ = std::thread::Builder::new()
+            .name("crto-input".into())
+            .spawn(move || {
+                loop {
+                    let read = match crossterm::event::poll(Duration::from_millis(100)) {
+                        Ok(true) => crossterm::event::read().map(Some),
+                        Ok(false) => Ok(None),
+                        Err(e) => Err(e),
+                    };
+                    let failed = read.is_err();
+                    let sent = match read {
+                        Ok(None) => Ok(()),
+                        Ok(Some(event)) => tx.send(Ok(event)),
+                        Err(e) => tx.send(Err(e)),
+                    };
+                    // The UI is gone, or the terminal is.
+                    if sent.is_err() || failed {
+                        return;
+                    }
+                }
+            });
+        CrosstermInput { events }
+    }
+}
+
+impl Default for CrosstermInput {
+    fn default() -> Self {
+        CrosstermInput::new()
+    }
+}
 
 impl InputSource for CrosstermInput {
     fn poll(&mut self, timeout: Duration) -> io::Result<Option<Event>> {
-        if crossterm::event::poll(timeout)? {
-            crossterm::event::read().map(Some)
-        } else {
-            Ok(None)
+        match self.events.recv_timeout(timeout) {
+            Ok(event) => event.map(Some),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(None),
+            // The reader ended after an error it sent: no more input.
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                std::thread::sleep(timeout);
+                Ok(None)
+            }
         }
     }
 }

@@ -47,10 +47,10 @@ pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> i
         };
         let mut rx = rx;
         run_loop(
-            &mut guard.terminal,
+            guard.terminal(),
             &mut state,
             &mut rx,
-            &mut CrosstermInput,
+            &mut CrosstermInput::new(),
             Some(&control),
             FRAME,
         )
@@ -88,10 +88,10 @@ pub fn view(run_dir: &Path) -> io::Result<()> {
     let mut state = UiState::new(Mode::View, Theme::from_env());
     let mut guard = TerminalGuard::enter()?;
     run_loop(
-        &mut guard.terminal,
+        guard.terminal(),
         &mut state,
         &mut tail,
-        &mut CrosstermInput,
+        &mut CrosstermInput::new(),
         None,
         FRAME,
     )?;

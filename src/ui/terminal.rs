@@ -30,7 +30,8 @@ pub fn restore() {
 
 /// The terminal in UI mode; dropping it restores the terminal.
 pub struct TerminalGuard {
-    pub terminal: Tui,
+    /// Always `Some` until the guard drops.
+    terminal: Option<Tui>,
 }
 
 impl TerminalGuard {
@@ -50,13 +51,30 @@ impl TerminalGuard {
                 return Err(e);
             }
         };
-        Ok(TerminalGuard { terminal })
+        Ok(TerminalGuard {
+            terminal: Some(terminal),
+        })
+    }
+
+    pub fn terminal(&mut self) -> &mut Tui {
+        self.terminal
+            .as_mut()
+            .expect("the terminal is held until the guard drops")
     }
 }
 
 impl Drop for TerminalGuard {
     fn drop(&mut self) {
         restore();
+        // ratatui's own Drop shows the cursor and, when that fails, prints
+        // with `eprintln!`, which panics on a terminal that hung up
+        // (SIGHUP): show it here, and where the terminal is gone, skip that
+        // Drop (the process is about to leave).
+        if let Some(mut terminal) = self.terminal.take()
+            && terminal.show_cursor().is_err()
+        {
+            std::mem::forget(terminal);
+        }
     }
 }
 
