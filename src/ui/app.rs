@@ -152,6 +152,7 @@ pub fn run_loop<B: Backend>(
     let mut frames = 0;
     loop {
         let due = Instant::now() + frame;
+        state.tick(Instant::now());
         drain(state, source);
         terminal.draw(|f| f.render_widget(&*state, f.area()))?;
         frames += 1;

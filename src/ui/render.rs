@@ -203,7 +203,7 @@ impl UiState {
         }
         let mut second = Vec::new();
         second.extend([Span::styled(self.phase_label(), t.value()), Span::raw("  ")]);
-        second.extend(field("elapsed", elapsed(self.elapsed_s), t.value()));
+        second.extend(field("elapsed", elapsed(self.shown_elapsed_s()), t.value()));
         second.extend(field("tokens", thousands(self.tokens()), t.value()));
         second.extend(field("outcome", outcome, outcome_style));
         let flag = if self.paused {

@@ -6,10 +6,14 @@
 //! step stream) keeps its steps, and the LLM log keeps the latest
 //! [`MAX_EXCHANGES`] exchanges.
 
+use std::time::Instant;
+
 use crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
 use super::theme::Theme;
+use crate::llm::Provider;
 use crate::runner::{IterationMetrics, ParseResult, Phase, RunEvent, RunEventKind, RunSummary};
+use crate::types::Choice;
 use crate::workflow::Method;
 
 /// The most LLM exchanges kept for the LLM panel.
@@ -120,6 +124,11 @@ pub struct UiState {
     /// The event source ended without a `run_finished` (setup error, a
     /// crashed run, the end of a cut-off file).
     pub source_closed: bool,
+    /// The loop's clock at the last frame ([`UiState::tick`]), and at the
+    /// last event: between events (a long LLM call) the shown elapsed time
+    /// goes on from the last event's.
+    now: Option<Instant>,
+    last_event_at: Option<Instant>,
 }
 
 impl UiState {
@@ -138,6 +147,8 @@ impl UiState {
             run_dir: String::new(),
             phase: RunPhase::Starting,
             elapsed_s: 0.0,
+            now: None,
+            last_event_at: None,
             rollouts_done: 0,
             trace: None,
             iterations: Vec::new(),
@@ -185,15 +196,35 @@ impl UiState {
         }
     }
 
+    /// The loop's clock, once a frame (tests pass their own instants).
+    pub fn tick(&mut self, now: Instant) {
+        self.now = Some(now);
+    }
+
+    /// The run's elapsed time as the header shows it: the last event's,
+    /// plus the time since it arrived while a live run goes on, so the
+    /// header moves during a long LLM call too.
+    pub fn shown_elapsed_s(&self) -> f64 {
+        match (self.mode, self.finished(), self.now, self.last_event_at) {
+            (Mode::Live, false, Some(now), Some(at)) => {
+                self.elapsed_s + now.saturating_duration_since(at).as_secs_f64()
+            }
+            _ => self.elapsed_s,
+        }
+    }
+
     /// Takes one event of the run into the state.
     pub fn apply(&mut self, event: &RunEvent) {
         self.events_seen += 1;
+        if event.elapsed_s >= self.elapsed_s {
+            self.last_event_at = self.now;
+        }
         self.elapsed_s = self.elapsed_s.max(event.elapsed_s);
         match &event.event {
             RunEventKind::RunStarted {
                 name,
                 method,
-                provider: _,
+                provider,
                 model,
                 task,
                 seed,
@@ -205,7 +236,13 @@ impl UiState {
             } => {
                 self.name.clone_from(name);
                 self.method = Some(*method);
-                self.model.clone_from(model);
+                // What answers the LLM phase: the server's model for
+                // `openai`, else the provider itself (`oracle`, `feedback`).
+                self.model = match provider {
+                    Some(Provider::Openai) | None => model.clone(),
+                    Some(Provider::Scripted) => Some(Provider::Oracle.spelling()),
+                    Some(other) => Some(other.spelling()),
+                };
                 self.task.clone_from(task);
                 self.seed = Some(*seed);
                 self.horizon = *horizon;
