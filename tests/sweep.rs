@@ -10,7 +10,7 @@ use crto::sweep::grid::{self, Axis};
 use crto::sweep::{self as sweep, IndexLine};
 
 mod common;
-use common::crto;
+use common::{crto, sweep_index as index, sweep_run_dir as run_dir};
 
 fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
@@ -235,24 +235,6 @@ fn shards_cover_every_run_exactly_once() {
         let set: HashSet<&String> = union.iter().collect();
         assert_eq!(set, all.iter().collect::<HashSet<_>>(), "N = {n}");
     }
-}
-
-fn index(out: &Path) -> Vec<IndexLine> {
-    std::fs::read_to_string(out.join("index.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
-        .collect()
-}
-
-/// The run directory under a run's folder.
-fn run_dir(folder: &Path) -> PathBuf {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(folder.join("button-press-lgc"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs.pop().unwrap()
 }
 
 #[test]
@@ -529,90 +511,5 @@ fn bad_input_is_a_usage_error_naming_the_problem() {
         lines[0].contains("--set lqr.iterations=1 --set seed=1 --out ")
             && lines[0].ends_with("/button-press-lgc/seed=1"),
         "{lines:?}"
-    );
-}
-
-/// Waits up to 60 s for `ready`.
-fn wait_for(what: &str, ready: impl Fn() -> bool) {
-    let started = std::time::Instant::now();
-    while !ready() {
-        assert!(started.elapsed().as_secs() < 60, "waited 60 s for {what}");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-}
-
-fn rows(folder: &Path) -> usize {
-    let Ok(tasks) = std::fs::read_dir(folder.join("button-press-lgc")) else {
-        return 0;
-    };
-    tasks
-        .flatten()
-        .map(|d| std::fs::read_to_string(d.path().join("iterations.csv")).unwrap_or_default())
-        .map(|t| t.lines().count().saturating_sub(1))
-        .sum()
-}
-
-#[test]
-fn a_signal_reaches_the_runs_in_flight_and_a_killed_sweep_leaves_no_run_behind() {
-    let out = tempfile::tempdir().unwrap();
-    let seed1 = out.path().join("button-press-lgc/seed=1");
-    let sweep = || {
-        crto()
-            .args(["sweep", "workflows/button-press-lgc.toml"])
-            .args([
-                "--set",
-                "lqr.iterations=8",
-                "--set",
-                "seed=1,2",
-                "--jobs",
-                "1",
-            ])
-            .arg("--out")
-            .arg(out.path())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
-    let kill = |signal: &str, pid: u32| {
-        let sent = Command::new("kill")
-            .args([signal, &pid.to_string()])
-            .status()
-            .unwrap();
-        assert!(sent.success());
-    };
-
-    // SIGTERM to the sweep alone (as `kill PID` sends it): passed on.
-    let first = sweep();
-    wait_for("two rows of seed=1", || rows(&seed1) >= 2);
-    kill("-TERM", first.id());
-    let done = first.wait_with_output().unwrap();
-    let stderr = text(&done.stderr);
-    assert_eq!(done.status.code(), Some(143), "{stderr}");
-    assert!(stderr.contains("interrupted by SIGTERM"), "{stderr}");
-    let lines = index(out.path());
-    assert_eq!(lines.len(), 1, "seed=2 never started");
-    assert_eq!(lines[0].outcome, "interrupted");
-    assert_eq!(lines[0].exit_code, Some(143));
-    let dir = run_dir(&seed1);
-    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    assert!(
-        summary.contains("\"outcome\": \"interrupted\""),
-        "{summary}"
-    );
-
-    // SIGKILL to the sweep: its run gets SIGTERM from the kernel and stops
-    // (its lock goes with it), so a restarted sweep finds no run beside it.
-    let second = sweep();
-    wait_for("the resumed run's lock", || dir.join("run.lock").exists());
-    kill("-KILL", second.id());
-    let _ = second.wait_with_output();
-    wait_for("the orphaned run to stop", || {
-        !dir.join("run.lock").exists()
-    });
-    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    assert!(
-        summary.contains("\"outcome\": \"interrupted\""),
-        "{summary}"
     );
 }

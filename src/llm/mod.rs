@@ -15,6 +15,7 @@
 
 mod backend;
 mod client;
+mod completion;
 mod config;
 pub mod demos;
 mod error;

@@ -1,5 +1,7 @@
-//! Kill points for the crash-consistency tests, compiled in only with the
-//! `failpoints` feature (`scripts/test.sh` builds the tests with it).
+//! Kill points and a disk budget for the crash-consistency tests, compiled
+//! in only with the `failpoints` feature (`scripts/test.sh` builds the tests
+//! with it); without it, [`failpoint`] and [`disk_budget`] are no-ops the
+//! compiler removes. The variables are read once per process.
 //!
 //! `FAILPOINT_KILL_AT=NAME:K` makes the process kill itself with SIGKILL
 //! when it reaches the point `NAME` of LQR row `K`, exactly as a user's
@@ -22,17 +24,24 @@ pub const POINTS: [&str; 4] = [
     "after-checkpoint",
 ];
 
-/// The variable that arms a point (not `CRTO_*`: those are config keys).
+/// The armed point, `FAILPOINT_KILL_AT=NAME:K` (not `CRTO_*`: those are
+/// config keys), read once.
 #[cfg(feature = "failpoints")]
-pub const KILL_VAR: &str = "FAILPOINT_KILL_AT";
+fn armed() -> Option<&'static (String, usize)> {
+    static ARMED: std::sync::OnceLock<Option<(String, usize)>> = std::sync::OnceLock::new();
+    ARMED
+        .get_or_init(|| {
+            let value = std::env::var("FAILPOINT_KILL_AT").ok()?;
+            let (name, k) = value.rsplit_once(':')?;
+            Some((name.to_owned(), k.parse().ok()?))
+        })
+        .as_ref()
+}
 
 #[cfg(feature = "failpoints")]
 pub fn failpoint(name: &str, iteration: usize) {
     debug_assert!(POINTS.contains(&name), "unknown failpoint {name}");
-    let Ok(armed) = std::env::var(KILL_VAR) else {
-        return;
-    };
-    if armed == format!("{name}:{iteration}") {
+    if armed().is_some_and(|(n, k)| n == name && *k == iteration) {
         // Nothing after this runs, as with a `kill -9` from outside.
         let _ = nix::sys::signal::kill(nix::unistd::Pid::this(), nix::sys::signal::SIGKILL);
     }
@@ -48,10 +57,9 @@ pub fn failpoint(_name: &str, _iteration: usize) {}
 pub fn disk_budget(len: usize) -> usize {
     use std::sync::atomic::{AtomicU64, Ordering};
     static USED: AtomicU64 = AtomicU64::new(0);
-    let Some(limit) = std::env::var("FAILPOINT_DISK_BYTES")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-    else {
+    static LIMIT: std::sync::OnceLock<Option<u64>> = std::sync::OnceLock::new();
+    let limit = LIMIT.get_or_init(|| std::env::var("FAILPOINT_DISK_BYTES").ok()?.parse().ok());
+    let Some(limit) = *limit else {
         return len;
     };
     let used = USED.fetch_add(len as u64, Ordering::SeqCst);

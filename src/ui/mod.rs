@@ -25,4 +25,6 @@ pub use state::{Action, Focus, LlmExchange, Mode, RunPhase, UiState};
 pub use theme::Theme;
 
 #[cfg(test)]
+mod header_tests;
+#[cfg(test)]
 mod tests;

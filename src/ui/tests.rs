@@ -23,11 +23,11 @@ use crate::workflow::Method;
 
 const RUN_DIR: &str = "runs/button-press-lgc/20261212-143500-s1";
 
-fn ev(elapsed_s: f64, event: RunEventKind) -> RunEvent {
+pub(super) fn ev(elapsed_s: f64, event: RunEventKind) -> RunEvent {
     RunEvent { elapsed_s, event }
 }
 
-fn started(method: &str) -> RunEvent {
+pub(super) fn started(method: &str) -> RunEvent {
     let method: Method = serde_json::from_value(method.into()).unwrap();
     let llm = method.uses_llm();
     ev(
@@ -174,7 +174,7 @@ fn replied(step: usize, attempt: usize, parse: ParseResult, reply: &str) -> RunE
     )
 }
 
-fn state_of(mode: Mode, events: &[RunEvent]) -> UiState {
+pub(super) fn state_of(mode: Mode, events: &[RunEvent]) -> UiState {
     let mut state = UiState::new(mode, Theme::COLOR);
     for e in events {
         state.apply(e);
@@ -522,7 +522,7 @@ fn ui_types_cross_threads() {
     send::<crate::runner::RunFailure>();
 }
 
-fn header_line(state: &UiState) -> String {
+pub(super) fn header_line(state: &UiState) -> String {
     let terminal = draw(state, 100, 30);
     let buf = terminal.backend().buffer();
     (0..100).map(|x| buf[(x, 2)].symbol()).collect::<String>()
@@ -545,67 +545,4 @@ fn the_phase_follows_the_run() {
     events.push(step(Phase::Lqr, None, 0, 1, 4.0));
     assert!(header_line(&lgc_state(&events)).contains("evaluating the final controller"));
     assert!(header_line(&lgc_state(&finished())).contains("│done "));
-}
-
-#[test]
-fn the_elapsed_time_ticks_between_events_during_a_long_llm_call() {
-    // A fake clock: the loop's ticks, no sleeps.
-    let t0 = std::time::Instant::now();
-    let mut state = UiState::new(Mode::Live, Theme::PLAIN);
-    state.tick(t0);
-    state.apply(&started("crto"));
-    // 36 s into the first request, no event has come since the start.
-    state.tick(t0 + std::time::Duration::from_secs(36));
-    assert!(
-        (state.shown_elapsed_s() - 36.01).abs() < 1e-9,
-        "{}",
-        state.shown_elapsed_s()
-    );
-    let header = header_line(&state);
-    assert!(header.contains("elapsed 36.0s"), "{header}");
-    // The next event resets the base to its own time.
-    state.apply(&ev(
-        40.0,
-        RunEventKind::StepTaken {
-            phase: Phase::Llm,
-            iteration: None,
-            rollout: 0,
-            step: 1,
-            action: [0.0; 4],
-            reward: 0.0,
-            reach_dist: 0.1,
-            goal_dist: 0.1,
-            success: false,
-        },
-    ));
-    assert_eq!(state.shown_elapsed_s(), 40.0);
-    state.tick(t0 + std::time::Duration::from_secs(38));
-    assert_eq!(state.shown_elapsed_s(), 42.0);
-}
-
-#[test]
-fn the_header_names_what_answers_the_llm_phase() {
-    for (provider, model, shown) in [
-        (
-            Provider::Openai,
-            "smollm2-135m-instruct",
-            "smollm2-135m-instruct",
-        ),
-        (Provider::Oracle, "smollm2-135m-instruct", "oracle"),
-        (Provider::Scripted, "smollm2-135m-instruct", "oracle"),
-        (Provider::Feedback, "smollm2-135m-instruct", "feedback"),
-    ] {
-        let mut event = started("crto");
-        if let RunEventKind::RunStarted {
-            provider: p,
-            model: m,
-            ..
-        } = &mut event.event
-        {
-            *p = Some(provider);
-            *m = Some(model.into());
-        }
-        let state = state_of(Mode::Live, &[event]);
-        assert_eq!(state.model.as_deref(), Some(shown), "{provider:?}");
-    }
 }

@@ -70,3 +70,22 @@ pub fn resume(dir: &Path, sets: &[&str]) -> Output {
     }
     cmd.arg("--resume").arg(dir).output().unwrap()
 }
+
+/// The lines of a sweep's `index.jsonl`.
+pub fn sweep_index(out: &Path) -> Vec<crto::sweep::IndexLine> {
+    std::fs::read_to_string(out.join("index.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect()
+}
+
+/// The run directory of a button-press LGC run under a sweep's run folder.
+pub fn sweep_run_dir(folder: &Path) -> PathBuf {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(folder.join("button-press-lgc"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs.pop().unwrap()
+}
