@@ -72,9 +72,9 @@ fn main() {
         // tests) small.
         .allowlist_function("mj_(loadXML|makeData|deleteData|deleteModel|resetData|step|forward|name2id|id2name|version|versionString)")
         .allowlist_var("mju_user_(error|warning)")
-        .allowlist_type("mjModel|mjData|mjtObj|mjtWarning|mjtNum")
+        .allowlist_type("mjModel|mjData|mjtObj|mjtWarning|mjtGeom|mjtNum")
         .allowlist_var("mjNEQDATA|mjNWARNING|mjVERSION_HEADER")
-        .rustified_enum("mjtObj_|mjtWarning_")
+        .rustified_enum("mjtObj_|mjtWarning_|mjtGeom_")
         .derive_default(false)
         .layout_tests(true)
         .generate()

@@ -7,7 +7,8 @@
 #   the still control (zero actions);
 # - Fig. 5: the prior-ratio sweep, and the LLM's transitions pinned in the
 #   prior (lqr.llm_prior_weight);
-# - Fig. 3: LCCT on button-press for 20 steps, the three providers.
+# - Fig. 3: LCCT on button-press for 20 steps, the three providers;
+# - Table I: panda-shelf, LGC and CRTO with the two stand-ins.
 # The runs go to runs/results/ (RESULTS_RUNS to change it); a second start
 # skips the runs already completed. On 2 cores: about 25 minutes without
 # the LLM, plus about 40 for CRTO's 600 local LLM calls.
@@ -27,6 +28,12 @@ out=docs/results
 for e in ablation ablation-lgc ablation-weight ablation-h60; do
   "$crto" sweep "workflows/experiments/$e.toml" --jobs 2 --out "$runs/$e"
 done
+# Table I (panda-shelf): the w_collision choice on the tuning seeds 1-3,
+# then LGC, CRTO + feedback and CRTO + oracle on the evaluation seed 101.
+"$crto" sweep workflows/experiments/table1-tuning.toml --jobs 2 --out "$runs/table1-tuning"
+"$crto" sweep workflows/experiments/table1.toml --jobs 2 --out "$runs/table1"
+"$crto" compare "$runs/table1-tuning" --by cost.w_collision --out "$out/table1-tuning"
+"$crto" compare "$runs/table1" --out "$out/table1"
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 

@@ -22,15 +22,25 @@ pub fn list(what: Listing) -> String {
             .into_iter()
             .map(|kind| {
                 let spec = kind.spec();
-                (
-                    kind.name().to_owned(),
-                    format!(
-                        "scenes/{}, horizon {}, success when goalDist <= {} m",
-                        kind.scene_file(),
-                        spec.horizon,
-                        spec.success_threshold
-                    ),
-                )
+                let mut about = format!(
+                    "scenes/{}, horizon {}, success when goalDist <= {} m",
+                    kind.scene_file(),
+                    spec.horizon,
+                    spec.success_threshold
+                );
+                if !spec.obstacle_bodies.is_empty() {
+                    about.push_str(&format!(
+                        " and no arm contact with the {} at any step",
+                        spec.obstacle_bodies.join(" or ")
+                    ));
+                }
+                if kind.configurations() > 1 {
+                    about.push_str(&format!(
+                        "; {} fixed configurations (task.configuration)",
+                        kind.configurations()
+                    ));
+                }
+                (kind.name().to_owned(), about)
             })
             .chain(std::iter::once((
                 "custom".to_owned(),

@@ -123,10 +123,10 @@ pub struct CheckArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct ExpertArgs {
-    /// button-press, drawer-close, window-close, or all.
+    /// button-press, drawer-close, window-close, panda-shelf, or all.
     #[arg(long, default_value = "all")]
     pub task: String,
-    /// Episodes per task; episode i uses seed `seed + i`.
+    /// Episodes per task; episode i uses seed `seed + i` (and panda-shelf's configuration i mod 10).
     #[arg(long, default_value_t = 10)]
     pub episodes: u64,
     /// Seed of the first episode.
@@ -418,9 +418,11 @@ struct ExpertSummary {
 fn expert(args: &ExpertArgs, out: &mut dyn Write) -> Result<(), Error> {
     for kind in parse_tasks(&args.task)? {
         let model = load_scene(&args.scenes, kind)?;
-        let mut env = Env::new(model, kind.spec())?;
         let mut steps = Vec::new();
-        for seed in args.seed..args.seed + args.episodes {
+        for (i, seed) in (args.seed..args.seed + args.episodes).enumerate() {
+            // A task with fixed configurations (panda-shelf) takes them in turn.
+            let spec = kind.spec_at(i % kind.configurations());
+            let mut env = Env::new(model.clone(), spec)?;
             let episode = expert_episode(&mut env, kind, seed)?;
             if let Some(step) = episode.first_success_step {
                 steps.push(step as f64);

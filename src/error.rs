@@ -109,7 +109,8 @@ fn sim_exit_code(e: &SimError) -> i32 {
         | SimError::SceneCompile { .. }
         | SimError::MissingName { .. }
         | SimError::NotMocap { .. }
-        | SimError::NoTcpSites { .. } => 2,
+        | SimError::NoTcpSites { .. }
+        | SimError::ArmJoints { .. } => 2,
         SimError::NonFiniteAction { .. }
         | SimError::EpisodeOver { .. }
         | SimError::NotReset

@@ -1,5 +1,6 @@
-//! Plain data every layer shares: the action, the step's feedback and the
-//! goal axis, plus [`Choice`], the one source of an enum's spellings. No
+//! Plain data every layer shares: the action, the step's feedback (with
+//! the arm's clearance from obstacles), an axis-aligned box and the goal
+//! axis, plus [`Choice`], the one source of an enum's spellings. No
 //! behaviour beyond accessors; `sim` produces these values, `llm` renders
 //! them, `runner` records them, and none of them has to know the others.
 
@@ -56,6 +57,33 @@ pub struct Feedback {
     /// The hand's mocap target after the step. It integrates the actions and
     /// can run ahead of a blocked hand, so it is part of the system's state.
     pub hand_target: [f64; 3],
+    /// The arm's contact with the task's obstacles; `None` for a task that
+    /// declares none (all three Meta-World tasks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<Clearance>,
+}
+
+/// How close the arm is to the task's obstacles after a step, from
+/// MuJoCo's contacts (obstacle geoms carry a margin, so pairs nearer than it
+/// are reported before they touch).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Clearance {
+    /// Arm-obstacle geom pairs that touch (signed distance < 0).
+    pub contacts: u32,
+    /// The deepest penetration among them (m), 0 without contact.
+    pub depth: f64,
+    /// The smallest arm-obstacle distance (m), capped at the obstacles'
+    /// margin: the margin means "nothing nearer than that".
+    pub distance: f64,
+    /// Whether the arm has touched an obstacle at any step since reset.
+    pub collided: bool,
+}
+
+/// An axis-aligned box in the world frame: its centre and half-sizes (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Aabb {
+    pub center: [f64; 3],
+    pub half: [f64; 3],
 }
 
 impl Feedback {

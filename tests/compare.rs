@@ -130,8 +130,8 @@ fn compare_groups_good_and_partial_runs_and_warns_about_the_rest() {
         "the title counts the partial runs"
     );
     // The bands are CIs and the legend says over how many seeds.
-    assert!(svg.contains("mean and 95 % bootstrap CI over the seeds"));
-    assert!(svg.contains("lgc iterations=2 (mean and 95 % CI over 3 seeds)"));
+    assert!(svg.contains("mean and 95 % bootstrap CI over the runs"));
+    assert!(svg.contains("lgc iterations=2 (mean and 95 % CI over 3 runs)"));
     assert!(svg.contains("grey strip at x = 0: row 0, the batch before any update"));
 }
 
@@ -267,7 +267,7 @@ fn fixture_run(dir: &Path, method: &str, seed: u64, success: [f64; 3], goal: [f6
     let mut csv = crto::runner::IterationMetrics::CSV_HEADER.join(",") + "\n";
     for k in 0..3 {
         let (s, g) = (success[k], goal[k]);
-        csv += &format!("{k},{s},{s},{g},{g},0.1,0.1,-1,-1,1,1,1,1\n");
+        csv += &format!("{k},{s},{s},{g},{g},0.1,0.1,-1,-1,1,1,1,1,0,0.5\n");
     }
     std::fs::write(dir.join("iterations.csv"), csv).unwrap();
 }

@@ -18,19 +18,19 @@ const PINNED: [(&str, &[&str], &str, &str); 5] = [
     (
         "button-press-lgc",
         &[],
-        "944e29e64d529010c410a5c5afbed431c474f7250f5c0b1fc4dc2c4e3272c533",
+        "da1fab450921a88bb3749d6148dfee0dd44bc4ccc5d3b8708d85d052cdc9dfd7",
         "c3df836f2ef217f83b0fe04b5bbf24da86884f9e3c3b0a75a4ed8a9798656b47",
     ),
     (
         "drawer-close-lgc",
         &[],
-        "b10ed4cb18746fa197050c2f5dc4bda24d59be5fd8fb1e6d92dc50dcc565861d",
+        "1d90d6e2d458ec451c1babdba8c9f37a49a227f73973ee1522b2f447f2c6a415",
         "61d900f1e7b53408c4587739d05aa08410e04d2dfc6fa7fc05f8565e7e035763",
     ),
     (
         "window-close-lgc",
         &[],
-        "c79df1a6841f3fa95c6d64bb485199a28b808613e4aa309e3b5bae3bcf4ae63f",
+        "294d6e813c80ff9362645f5539d1af02a507e833bff7fb8bfe21e5e53f29144b",
         "f30111867ba1ab7c3e7c714361740658146f0e6548b6f014a1ca1be4524437ca",
     ),
     (
@@ -42,13 +42,13 @@ const PINNED: [(&str, &[&str], &str, &str); 5] = [
             "lqr.init_around=\"start\"",
             "lqr.prior_ratio=1.0",
         ],
-        "877fc322c944acf5b591629e72d79cd533331e59791cad6a3b32f29c603d891b",
+        "bdf63a09e40dbeec96fd527deb508e2ec0079a568c202e72af09245e83f5021a",
         "800d553b4bafd295777d2ee9a954ea8c00cf204b6d2b35508804400f05dbda59",
     ),
     (
         "button-press-crto",
         &["llm.provider=\"oracle\""],
-        "40f0cbc5609aaad412f7edf63faeba1daa7895deeddb7044441bc6dba1c82ab3",
+        "1db34274d86e62affa185554e7de79ed7ac4faf07ee1a36172e85f2cc0406f71",
         "c4e1cbf4d8ebfadadcc0e22d45d3761ce3ae5b6c47a990e3af9606781ee36440",
     ),
 ];

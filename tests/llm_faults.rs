@@ -295,6 +295,7 @@ fn feedback() -> Feedback {
         object: [0.0; 3],
         goal: [0.0; 3],
         hand_target: [0.0; 3],
+        clearance: None,
     }
 }
 

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crto::sim::{Env, FRAME_SKIP, HAND_HIGH, HAND_LOW, Model, ObjKind, SimError, TaskKind};
+use crto::sim::{Env, FRAME_SKIP, Model, ObjKind, SimError, TaskKind};
 
 /// How far (rad) a soft joint limit may be passed when the arm is pushed
 /// beyond its reach.
@@ -49,9 +49,12 @@ fn reset_drives_the_hand_near_its_start() {
         let fb = env.reset(0);
         assert_eq!(fb.step, 0);
         // Meta-World v1 measures the hand 2-9 cm short of hand_init after
-        // its 10 settle steps; ours must be as close or closer.
-        let d = ((fb.tcp[0] - 0.0).powi(2) + (fb.tcp[1] - 0.6).powi(2) + (fb.tcp[2] - 0.2).powi(2))
-            .sqrt();
+        // its 10 settle steps; ours must be as close or closer (the Panda's
+        // weld puts its TCP on the mocap: checked tighter in panda_shelf.rs).
+        let h = kind.spec().hand_init;
+        let d =
+            ((fb.tcp[0] - h[0]).powi(2) + (fb.tcp[1] - h[1]).powi(2) + (fb.tcp[2] - h[2]).powi(2))
+                .sqrt();
         println!(
             "{kind}: tcp after reset {:?} ({d:.4} m from hand_init)",
             fb.tcp
@@ -107,11 +110,13 @@ fn hand_stays_in_bounds_and_joints_within_limits() {
     for kind in TaskKind::ALL {
         let mut env = env(kind);
         let model = env.model().clone();
-        let limits: Vec<(&str, usize, [f64; 2])> = crto::sim::ARM_JOINTS
+        let spec = kind.spec();
+        let joints = spec.arm_joints.clone();
+        let limits: Vec<(&str, usize, [f64; 2])> = joints
             .iter()
             .map(|j| {
                 let id = model.id(ObjKind::Joint, j).unwrap();
-                (*j, model.joint_qpos_adr(id), model.joint_range(id))
+                (j.as_str(), model.joint_qpos_adr(id), model.joint_range(id))
             })
             .collect();
         env.reset(1);
@@ -125,12 +130,13 @@ fn hand_stays_in_bounds_and_joints_within_limits() {
         ];
         let mut worst = vec![0.0f64; 7];
         for corner in corners {
-            for _ in 0..45 {
+            for _ in 0..(spec.horizon / 4).min(45) {
                 let action = [corner[0] * 3.0, corner[1], corner[2], corner[0]];
                 env.step(action).unwrap();
                 let target = env.hand_target();
-                for i in 0..3 {
-                    assert!(target[i] >= HAND_LOW[i] - 1e-12 && target[i] <= HAND_HIGH[i] + 1e-12);
+                for (i, t) in target.iter().enumerate() {
+                    let (low, high) = (spec.hand_low[i], spec.hand_high[i]);
+                    assert!(*t >= low - 1e-12 && *t <= high + 1e-12);
                 }
                 for (j, &(_, adr, [lo, hi])) in limits.iter().enumerate() {
                     let q = env.data().qpos()[adr];
@@ -189,7 +195,11 @@ fn same_seed_and_actions_are_bit_identical() {
 
 #[test]
 fn different_seeds_place_the_object_differently_within_its_range() {
-    for kind in TaskKind::ALL {
+    // panda-shelf's configurations are fixed (tests/panda_shelf.rs).
+    for kind in TaskKind::ALL
+        .into_iter()
+        .filter(|k| k.configurations() == 1)
+    {
         let mut env = env(kind);
         let spec = kind.spec();
         let mut positions = Vec::new();

@@ -184,10 +184,16 @@ fn every_shipped_experiment_lists_its_runs() {
         ("ablation-lgc.toml", 15),
         ("ablation-weight.toml", 15),
         ("ablation-h60.toml", 5),
+        ("table1.toml", 30),
+        ("table1-tuning.toml", 120),
     ];
     let mut seen = 0;
     for entry in std::fs::read_dir(repo("workflows/experiments")).unwrap() {
         let path = entry.unwrap().path();
+        // Folders hold the workflows an experiment file names (table1/).
+        if path.is_dir() {
+            continue;
+        }
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let lines = list(&[path.to_str().unwrap()]);
         if let Some((_, n)) = expected.iter().find(|(f, _)| *f == name) {

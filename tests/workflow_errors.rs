@@ -25,7 +25,7 @@ fn unknown_key_suggests_the_close_one() {
         assert_eq!(
             error(j, &format!("{LGC}\n[lqr]\niteratons = 3\n")),
             "w.toml: lqr.iteratons: unknown key (did you mean `iterations`?); allowed keys in [lqr]: \
-             iterations, samples, kl_step, min_step_mult, max_step_mult, init, init_var, prior, \
+             iterations, samples, eval_samples, kl_step, min_step_mult, max_step_mult, init, init_var, prior, \
              init_around, prior_ratio, after_replay, llm_prior_weight, max_clusters, min_samples_per_cluster, max_samples, strength; rename or remove it"
         );
     });
@@ -59,7 +59,7 @@ fn unknown_key_from_the_environment_names_the_variable() {
         assert_eq!(
             error(j, LGC),
             "w.toml: lqr.iteratons (from environment variable CRTO_LQR__ITERATONS): unknown key \
-             (did you mean `iterations`?); allowed keys in [lqr]: iterations, samples, kl_step, \
+             (did you mean `iterations`?); allowed keys in [lqr]: iterations, samples, eval_samples, kl_step, \
              min_step_mult, max_step_mult, init, init_var, prior, init_around, prior_ratio, after_replay, llm_prior_weight, max_clusters, \
              min_samples_per_cluster, max_samples, strength; every CRTO_* variable is read as a \
              workflow key (CRTO_LQR__ITERATIONS sets lqr.iterations), so rename it or remove it \
@@ -76,7 +76,8 @@ fn unknown_key_in_an_extended_file_names_that_file() {
         assert_eq!(
             error(j, &format!("extends = \"base.toml\"\n{LGC}")),
             "base.toml: cost.w_gaol: unknown key (did you mean `w_goal`?); allowed keys in [cost]: \
-             w_u, w_reach, w_goal, l1, l2, alpha, ramp, final_weight, curvature; rename or remove it"
+             w_u, w_reach, w_goal, l1, l2, alpha, ramp, final_weight, curvature, w_collision, \
+             collision_margin; rename or remove it"
         );
     });
 }
@@ -216,7 +217,7 @@ fn unknown_enum_value_lists_the_allowed_values() {
         assert_eq!(
             error(j, &LGC.replace("button-press", "buton-press")),
             "w.toml: task.kind: unknown value \"buton-press\" (did you mean `button-press`?); \
-             allowed: button-press, drawer-close, window-close, custom; use one of the allowed values"
+             allowed: button-press, drawer-close, window-close, panda-shelf, custom; use one of the allowed values"
         );
         assert_eq!(
             error_with(j, LGC, &sets(&["llm.constrain=json"]), &button_scene()),

@@ -240,10 +240,13 @@ alpha = 0.0001
 ramp = "constant"
 final_weight = 1.0
 curvature = "non_negative"
+w_collision = 0.0
+collision_margin = 0.05
 
 [lqr]
 iterations = 10
 samples = 5
+eval_samples = 0
 kl_step = 0.2
 min_step_mult = 0.01
 max_step_mult = 10.0
@@ -292,7 +295,12 @@ fn every_shipped_workflow_checks() {
     jail(|j| {
         j.create_dir("workflows").unwrap();
         j.create_dir("scenes").unwrap();
-        for scene in ["button_press", "drawer_close", "window_close"] {
+        for scene in [
+            "button_press",
+            "drawer_close",
+            "window_close",
+            "panda_shelf",
+        ] {
             j.create_file(format!("scenes/{scene}.xml"), "").unwrap();
         }
         // The prompt files the LLM workflows name.

@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::error::LgcError;
+pub use super::obstacle_cost::ObstacleCost;
 use super::sample::Trajectory;
 
 pub use super::cost_model::QuadraticCostModel;
@@ -291,6 +292,7 @@ pub enum CostTerm {
     Action(ActionCost),
     StateTarget(StateTargetCost),
     Distance(DistanceCost),
+    Obstacle(ObstacleCost),
 }
 
 impl Cost for CostTerm {
@@ -299,6 +301,7 @@ impl Cost for CostTerm {
             CostTerm::Action(c) => c.add_step(t, h, x, u, out),
             CostTerm::StateTarget(c) => c.add_step(t, h, x, u, out),
             CostTerm::Distance(c) => c.add_step(t, h, x, u, out),
+            CostTerm::Obstacle(c) => c.add_step(t, h, x, u, out),
         }
     }
 }
@@ -352,6 +355,13 @@ impl CostSum {
                             c.selection.ncols(),
                             c.target.len()
                         ),
+                    );
+                }
+                CostTerm::Obstacle(c) if c.position + 3 > nx => {
+                    return shape(
+                        "obstacle cost position (3 coordinates)",
+                        format!("an index <= {}", nx.saturating_sub(3)),
+                        c.position.to_string(),
                     );
                 }
                 _ => {}

@@ -43,6 +43,7 @@ pub mod error;
 pub mod gmm;
 pub mod init;
 pub mod lqr;
+mod obstacle_cost;
 pub mod optimizer;
 pub mod prior;
 pub mod sample;
@@ -52,8 +53,8 @@ mod testing;
 
 pub use controller::LinearGaussianController;
 pub use cost::{
-    ActionCost, Cost, CostSum, CostTerm, Curvature, DistanceCost, QuadraticCostModel, Ramp,
-    RampKind, StateTargetCost, StepCost,
+    ActionCost, Cost, CostSum, CostTerm, Curvature, DistanceCost, ObstacleCost, QuadraticCostModel,
+    Ramp, RampKind, StateTargetCost, StepCost,
 };
 pub use dynamics::{InitialState, LinearDynamics, NiwPrior};
 pub use error::LgcError;
@@ -62,6 +63,7 @@ pub use init::{
     AfterReplay, HoldGuess, InitAround, InitKind, along_trajectory, initial_controller,
 };
 pub use lqr::{EtaSearchConfig, EtaSearchOutcome, JointMoments};
+pub use obstacle_cost::signed_distance;
 pub use optimizer::{FittedModel, IterationReport, IterationTimings, Lgc, LgcConfig, PriorKind};
 pub use prior::{GmmPrior, GmmPriorConfig, Transition};
 pub use sample::{SampleSet, Trajectory};

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::LlmError;
 use super::prompt::state_message;
-use crate::types::Action;
+use crate::types::{Action, Clearance};
 
 /// One demonstration step: what the LLM would have been sent (the state
 /// before the action and its feedback) and the action taken. Values are
@@ -25,6 +25,9 @@ pub struct DemoStep {
     pub goal_dist: f64,
     pub reach_dist: f64,
     pub success: bool,
+    /// The arm's contact with the obstacles, for a task that has them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<Clearance>,
     /// u_t, in [-1, 1].
     pub action: Action,
 }
@@ -38,6 +41,7 @@ impl DemoStep {
             self.goal_dist,
             self.reach_dist,
             self.success,
+            self.clearance.as_ref(),
         )
     }
 }

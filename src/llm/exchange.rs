@@ -247,6 +247,7 @@ mod tests {
             object: [0.0, 0.85, 0.1],
             goal: [0.0, 0.9, 0.1],
             hand_target: [0.0, 0.6, 0.2],
+            clearance: None,
         }
     }
 

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use super::LlmError;
 use super::config::{Memory, PromptsConfig};
 use super::demos::DemoStep;
-use crate::types::{Action, Feedback, GoalAxis};
+use crate::types::{Action, Clearance, Feedback, GoalAxis};
 
 /// Who speaks a message (OpenAI chat roles).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -223,23 +223,34 @@ fn list3(values: &[f64]) -> String {
 }
 
 /// The step's user message in the paper's format (eq. 6): the 14-D joint
-/// state, reward, goalDist, reachDist and successRate (1 when goalDist is
-/// within the threshold at this step, else 0), every float at 3 decimals.
+/// state, reward, goalDist, reachDist and successRate (1 when the task's
+/// success test holds at this step, else 0), every float at 3 decimals. A
+/// task with obstacles appends `contacts` (arm-obstacle pairs touching now)
+/// and `clearance` (the arm's smallest distance to an obstacle, m).
 pub fn state_message(
     state: &[f64; 14],
     reward: f64,
     goal_dist: f64,
     reach_dist: f64,
     success: bool,
+    clearance: Option<&Clearance>,
 ) -> String {
-    format!(
+    let mut m = format!(
         "state = [{}], reward = {}, goalDist = {}, reachDist = {}, successRate = {}",
         list3(state),
         fmt3(reward),
         fmt3(goal_dist),
         fmt3(reach_dist),
         fmt3(if success { 1.0 } else { 0.0 }),
-    )
+    );
+    if let Some(c) = clearance {
+        m.push_str(&format!(
+            ", contacts = {}, clearance = {}",
+            c.contacts,
+            fmt3(c.distance)
+        ));
+    }
+    m
 }
 
 /// [`state_message`] of a step's feedback.
@@ -250,6 +261,7 @@ pub fn feedback_message(feedback: &Feedback) -> String {
         feedback.goal_dist,
         feedback.reach_dist,
         feedback.success,
+        feedback.clearance.as_ref(),
     )
 }
 
@@ -465,7 +477,7 @@ mod tests {
         state[0] = 2.0274;
         state[1] = -0.5666;
         state[13] = -0.0001;
-        let m = state_message(&state, -0.0564, 0.2, 0.05649, false);
+        let m = state_message(&state, -0.0564, 0.2, 0.05649, false, None);
         assert_eq!(
             m,
             "state = [2.027, -0.567, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000], \
@@ -485,6 +497,7 @@ mod tests {
             goal_dist: 0.2,
             reach_dist: 0.3,
             success: false,
+            clearance: None,
             action: [0.5, 0.0, 0.0, -1.0],
         }
     }

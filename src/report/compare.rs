@@ -158,11 +158,12 @@ impl Group<'_> {
             .collect()
     }
 
-    /// (seed, success curve) of the runs with every row 1..=N.
+    /// (replicate, success curve) of the runs with every row 1..=N; the
+    /// replicate pairs runs across groups (see `RunData::replicate`).
     pub(super) fn curves(&self) -> Vec<(u64, Vec<f64>)> {
         self.runs
             .iter()
-            .filter_map(|r| success_curve(r).map(|c| (r.seed, c)))
+            .filter_map(|r| success_curve(r).map(|c| (r.replicate(), c)))
             .collect()
     }
 }
@@ -273,7 +274,10 @@ pub fn compare(
     let boot = bootstrap();
     let figure = figure(&groups, runs.len(), &boot);
     let mut files = figure.write(out, FIGURE_STEM)?;
-    let table = table(&groups, baseline, &boot);
+    let mut table = table(&groups, baseline, &boot);
+    if let Some(t1) = super::table1::table1(&groups, &boot) {
+        table.push_str(&t1);
+    }
     let table_path = out.join(TABLE_FILE);
     std::fs::write(&table_path, &table).map_err(|source| ReportError::Io {
         action: "write",
@@ -294,7 +298,7 @@ mod tests {
     use crate::runner::{IterationMetrics, RunOutcome, RunSummary};
 
     fn row(iteration: usize, success_rate: f64, goal: f64) -> IterationMetrics {
-        let mut m = IterationMetrics::from_rows(&[0.0; 13], None).unwrap();
+        let mut m = IterationMetrics::from_rows(&[0.0; 15], None).unwrap();
         m.iteration = iteration;
         m.success_any = success_rate;
         m.success_last = success_rate / 2.0;
@@ -335,6 +339,8 @@ mod tests {
                 final_goal_dist_min: None,
                 final_reach_dist_last: None,
                 final_reach_dist_min: None,
+                final_collision_rate: None,
+                final_path_length: None,
                 best_success_any: None,
                 updates_to_target: None,
                 wall_s: 0.0,

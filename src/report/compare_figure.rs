@@ -22,7 +22,7 @@ const FINAL_OF: [fn(&FinalValues) -> f64; 3] = [
 ];
 
 /// The caption under the legend: what the lines, bands and x = 0 are.
-pub const CAPTION: &str = "line: mean over the group's runs (seeds) after k updates; band: its 95 % bootstrap CI; grey strip at x = 0: row 0, the batch before any update; dashed: LCCT, the LLM phase's final value";
+pub const CAPTION: &str = "line: mean over the group's runs (seeds, configurations) after k updates; band: its 95 % bootstrap CI; grey strip at x = 0: row 0, the batch before any update; dashed: LCCT, the LLM phase's final value";
 
 /// For each row any run has, the mean of `f` over the runs that have it
 /// and its bootstrap interval.
@@ -79,14 +79,15 @@ fn with_row_0_strip(series: Vec<Series>, y_range: Option<(f64, f64)>) -> Vec<Ser
     std::iter::once(strip).chain(series).collect()
 }
 
-/// "5 seeds", or "3–5 seeds" where the group's size differs by task.
+/// "5 runs", or "3–5 runs" where the group's size differs by task (a
+/// group's runs are its seeds, and its configurations where a task has several).
 fn seeds_text(sizes: &[usize]) -> String {
     let lo = sizes.iter().copied().min().unwrap_or(0);
     let hi = sizes.iter().copied().max().unwrap_or(0);
     if lo == hi {
-        count(lo, "seed")
+        count(lo, "run")
     } else {
-        format!("{lo}–{hi} seeds")
+        format!("{lo}–{hi} runs")
     }
 }
 
@@ -188,7 +189,7 @@ pub fn figure(groups: &[Group], runs: usize, boot: &Bootstrap) -> Figure {
     };
     Figure {
         title: format!(
-            "crto compare: {}{partial_note}, {}, {}\nmean and 95 % bootstrap CI over the seeds of each group",
+            "crto compare: {}{partial_note}, {}, {}\nmean and 95 % bootstrap CI over the runs (seeds, configurations) of each group",
             count(runs, "run"),
             count(labels.len(), "group"),
             count(tasks.len(), "task")
@@ -205,7 +206,7 @@ mod tests {
     use super::*;
 
     fn row(iteration: usize, success_any: f64, goal: f64) -> IterationMetrics {
-        let mut m = IterationMetrics::from_rows(&[0.0; 13], None).unwrap();
+        let mut m = IterationMetrics::from_rows(&[0.0; 15], None).unwrap();
         m.iteration = iteration;
         m.success_any = success_any;
         m.goal_dist_last = goal;
@@ -229,8 +230,8 @@ mod tests {
 
     #[test]
     fn the_legend_counts_seeds_and_ranges_them_across_tasks() {
-        assert_eq!(seeds_text(&[5, 5]), "5 seeds");
-        assert_eq!(seeds_text(&[1]), "1 seed");
-        assert_eq!(seeds_text(&[3, 5]), "3–5 seeds");
+        assert_eq!(seeds_text(&[5, 5]), "5 runs");
+        assert_eq!(seeds_text(&[1]), "1 run");
+        assert_eq!(seeds_text(&[3, 5]), "3–5 runs");
     }
 }

@@ -4,7 +4,7 @@
 //!
 //! Every leaf key of each run's resolved `workflow.toml` is compared within
 //! a group, except
-//! - `seed` (what the group is a mean over) and `name`;
+//! - `seed` and `task.configuration` (what the group is a mean over) and `name`;
 //! - the keys that say where and how fast a run runs, not what it computes
 //!   ([`RESULT_NEUTRAL_KEYS`], the list `crto sweep` keeps for restarts);
 //! - the `--by` keys (they split the groups);
@@ -28,8 +28,10 @@ use crate::workflow::Method;
 /// A key's value in a run whose workflow does not set it.
 const UNSET: &str = "(unset)";
 
-/// Keys that never split a group besides [`RESULT_NEUTRAL_KEYS`].
-const IDENTITY_KEYS: [&str; 2] = ["seed", "name"];
+/// Keys that never split a group besides [`RESULT_NEUTRAL_KEYS`]: a
+/// group's mean is over seeds and, for a task with several fixed
+/// start-to-goal problems (panda-shelf), over its configurations.
+const IDENTITY_KEYS: [&str; 3] = ["seed", "name", "task.configuration"];
 
 /// Sections that only the LLM phase reads.
 const LLM_SECTIONS: [&str; 2] = ["llm.", "prompts."];

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use super::compare::{DEFAULT_BASELINE, Group, SUCCESS_TARGET};
-use super::runs::RunData;
+use super::runs::{RunData, replicate_label};
 use super::stats::{
     Bootstrap, Estimate, Paired, iterations_to_censored, iterations_to_over_seeds, mean_ci,
     paired_difference, success_auc,
@@ -119,8 +119,8 @@ fn paired_section(t: &mut String, groups: &[Group], baseline: Option<&str>, boot
             (Ok(p), _) | (_, Ok(p)) => {
                 let mut s = p.seeds.len().to_string();
                 let list = |v: &[u64], label: String| {
-                    let seeds: Vec<String> = v.iter().map(u64::to_string).collect();
-                    (!v.is_empty()).then(|| format!("seed {} only in {label}", seeds.join(", ")))
+                    let seeds: Vec<String> = v.iter().map(|&r| replicate_label(r)).collect();
+                    (!v.is_empty()).then(|| format!("{} only in {label}", seeds.join(", ")))
                 };
                 let unpaired: Vec<String> = [
                     list(&p.only_a, g.key.label()),
@@ -171,7 +171,7 @@ fn paired_section(t: &mut String, groups: &[Group], baseline: Option<&str>, boot
     }
     let _ = writeln!(
         t,
-        "\nΔ: the mean over the paired seeds (a seed both groups ran: the same seed gives the same object position) of the group's value minus the baseline's, with its 95 % percentile-bootstrap CI (the pairs resampled). Δ updates < 0: the group needs fewer updates. A CI that excludes 0 is named in words; one that contains 0 shows no difference at this number of seeds."
+        "\nΔ: the mean over the paired seeds (a seed both groups ran, and the same configuration where a task has several: the same seed gives the same object position) of the group's value minus the baseline's, with its 95 % percentile-bootstrap CI (the pairs resampled). Δ updates < 0: the group needs fewer updates. A CI that excludes 0 is named in words; one that contains 0 shows no difference at this number of seeds."
     );
 }
 

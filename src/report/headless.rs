@@ -16,6 +16,8 @@ pub struct Headless<W: Write, J: Write> {
     bar: Option<ProgressBar>,
     rollouts_done: u64,
     planned_iterations: usize,
+    /// Whether the task has obstacles (its steps report a clearance).
+    obstacles: bool,
 }
 
 impl<W: Write, J: Write> Headless<W, J> {
@@ -38,6 +40,7 @@ impl<W: Write, J: Write> Headless<W, J> {
             bar,
             rollouts_done: 0,
             planned_iterations: 0,
+            obstacles: false,
         }
     }
 
@@ -55,9 +58,10 @@ impl<W: Write, J: Write> Headless<W, J> {
 /// One line per row k (see `runner::metrics`), e.g.
 /// `iter  3/15  success any 0.60 last 0.40  goalDist last 0.0340 min 0.0101  reachDist last 0.0120 min 0.0080  cost 812.4  eta 1.2e-3  kl 11.9/12.0  step 1.00  [sim 0.41s fit 0.05s opt 0.02s]`;
 /// the last row, the final controller's evaluation, has no update and ends
-/// in `final controller` instead.
-pub fn iteration_line(m: &IterationMetrics, planned: usize) -> String {
-    let metrics = format!(
+/// in `final controller` instead. A task with obstacles adds `collided`
+/// (the share of rollouts that touched one) after the cost.
+pub fn iteration_line(m: &IterationMetrics, planned: usize, obstacles: bool) -> String {
+    let mut metrics = format!(
         "iter {:>2}/{planned}  success any {:.2} last {:.2}  goalDist last {:.4} min {:.4}  reachDist last {:.4} min {:.4}  cost {:.1}",
         m.iteration,
         m.success_any,
@@ -68,6 +72,9 @@ pub fn iteration_line(m: &IterationMetrics, planned: usize) -> String {
         m.reach_dist_min,
         m.sample_cost,
     );
+    if obstacles {
+        metrics.push_str(&format!("  collided {:.2}", m.collision_rate));
+    }
     if m.iteration == planned {
         return format!("{metrics}  final controller  [sim {:.2}s]", m.simulate_s);
     }
@@ -152,7 +159,7 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                 }
             }
             RunEventKind::IterationFinished(m) => {
-                let mut line = iteration_line(m, self.planned_iterations);
+                let mut line = iteration_line(m, self.planned_iterations, self.obstacles);
                 if let Some(why) = &m.skipped {
                     line.push_str(&format!("\n  warning: iteration {}: {why}", m.iteration));
                 }
@@ -192,7 +199,9 @@ impl<W: Write, J: Write> EventSink for Headless<W, J> {
                     "llm  step {step:>3} try {attempt}  {parse:<9} {latency_s:>5.1}s  tokens {prompt_tokens} ({cached_tokens} cached) + {completion_tokens}  {reply}"
                 ));
             }
-            RunEventKind::StepTaken { .. } => {}
+            RunEventKind::StepTaken { clearance, .. } => {
+                self.obstacles |= clearance.is_some();
+            }
         }
     }
 }

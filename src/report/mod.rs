@@ -13,6 +13,7 @@ mod overlay;
 pub mod plot;
 pub mod runs;
 pub mod stats;
+mod table1;
 
 use std::path::PathBuf;
 

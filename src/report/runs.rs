@@ -19,9 +19,21 @@ use std::path::{Path, PathBuf};
 use crate::runner::artifacts::{ArtifactError, WORKFLOW_FILE};
 use crate::runner::metrics::BatchMetrics;
 use crate::runner::{IterationMetrics, Phase, RunEventKind, RunFiles, RunOutcome, RunSummary};
+use crate::types::Clearance;
 use crate::workflow::Method;
 
 use super::ReportError;
+
+/// Seeds below this pair as themselves; see [`RunData::replicate`].
+pub const REPLICATE_STRIDE: u64 = 1 << 40;
+
+/// "seed 101", or "configuration 3 seed 101".
+pub fn replicate_label(replicate: u64) -> String {
+    match (replicate / REPLICATE_STRIDE, replicate % REPLICATE_STRIDE) {
+        (0, seed) => format!("seed {seed}"),
+        (c, seed) => format!("configuration {c} seed {seed}"),
+    }
+}
 
 /// One step of one rollout, as the runner reported it (`StepTaken`).
 #[derive(Debug, Clone, PartialEq)]
@@ -34,6 +46,8 @@ pub struct Step {
     pub reach_dist: f64,
     pub goal_dist: f64,
     pub success: bool,
+    /// The arm's contact with the obstacles (tasks that have them).
+    pub clearance: Option<Clearance>,
 }
 
 /// The steps of the rollouts of one optimiser iteration.
@@ -318,6 +332,13 @@ impl RunData {
                 goal_dist_min: min(|s| s.goal_dist),
                 reach_dist_last: last.reach_dist,
                 reach_dist_min: min(|s| s.reach_dist),
+                collision_rate: rate(
+                    self.llm_steps
+                        .iter()
+                        .any(|s| s.clearance.is_some_and(|c| c.collided)),
+                ),
+                // The events do not carry the TCP's positions.
+                path_length: f64::NAN,
             });
         }
         let s = self.summary.as_ref()?;
@@ -328,6 +349,8 @@ impl RunData {
             goal_dist_min: s.final_goal_dist_min?,
             reach_dist_last: s.final_reach_dist_last?,
             reach_dist_min: s.final_reach_dist_min?,
+            collision_rate: s.final_collision_rate.unwrap_or(f64::NAN),
+            path_length: s.final_path_length.unwrap_or(f64::NAN),
         })
     }
 
@@ -344,6 +367,18 @@ impl RunData {
             toml::Value::String(s) => s.clone(),
             other => other.to_string(),
         })
+    }
+
+    /// What pairs this run with another group's: the same seed and, for a
+    /// task with several configurations, the same configuration
+    /// (`configuration * REPLICATE_STRIDE + seed`; the seed alone for
+    /// configuration 0). [`replicate_label`] spells it.
+    pub fn replicate(&self) -> u64 {
+        let configuration = self
+            .key("task.configuration")
+            .and_then(|c| c.parse::<u64>().ok())
+            .unwrap_or(0);
+        configuration * REPLICATE_STRIDE + self.seed
     }
 
     /// "name (method on task, seed N)".
@@ -436,6 +471,7 @@ fn read_events(files: &RunFiles, last_completed: Option<usize>) -> Events {
                 reach_dist,
                 goal_dist,
                 success,
+                clearance,
             } => {
                 let s = Step {
                     rollout,
@@ -445,6 +481,7 @@ fn read_events(files: &RunFiles, last_completed: Option<usize>) -> Events {
                     reach_dist,
                     goal_dist,
                     success,
+                    clearance,
                 };
                 match (phase, iteration) {
                     (Phase::Llm, _) => events.llm.push(s),

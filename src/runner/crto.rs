@@ -153,6 +153,7 @@ mod tests {
             object: [0.0, 0.8, 0.1],
             goal: [0.0, 0.9, 0.1],
             hand_target: tcp,
+            clearance: None,
         }
     }
 

@@ -14,7 +14,7 @@ use rand_pcg::Pcg64Mcg;
 
 use crate::llm::LlmError;
 use crate::llm::demos::DemoStep;
-use crate::sim::{Env, Model, TaskKind, expert_action};
+use crate::sim::{Clearance, Env, Model, TaskKind, expert_action};
 
 /// Steps per shipped demonstration.
 pub const DEMO_STEPS: usize = 20;
@@ -58,6 +58,11 @@ pub fn generate(
             goal_dist: round6(feedback.goal_dist),
             reach_dist: round6(feedback.reach_dist),
             success: feedback.success,
+            clearance: feedback.clearance.map(|c| Clearance {
+                depth: round6(c.depth),
+                distance: round6(c.distance),
+                ..c
+            }),
             action,
         });
         feedback = env.step(action).map_err(|e| fail(e.to_string()))?;

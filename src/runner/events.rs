@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::metrics::BatchMetrics;
 use crate::llm::Provider;
+use crate::types::Clearance;
 use crate::workflow::Method;
 
 /// One event: when it happened (seconds since the run started) and what.
@@ -71,6 +72,12 @@ pub struct IterationMetrics {
     pub goal_dist_min: f64,
     pub reach_dist_last: f64,
     pub reach_dist_min: f64,
+    /// Share of the rollouts in which the arm touched an obstacle (0 for a
+    /// task without obstacles), and the mean TCP path length (m).
+    #[serde(default)]
+    pub collision_rate: f64,
+    #[serde(default)]
+    pub path_length: f64,
     /// Mean cost of the rollouts (eq. 11 summed over the horizon).
     pub sample_cost: f64,
     /// The optimiser's Laplace estimate of the new controller's cost (NaN
@@ -101,7 +108,7 @@ pub struct IterationMetrics {
 impl IterationMetrics {
     /// The columns of `iterations.csv`: everything a seeded run reproduces
     /// exactly (wall times go to `timings.csv`, so two runs can be diffed).
-    pub const CSV_HEADER: [&'static str; 13] = [
+    pub const CSV_HEADER: [&'static str; 15] = [
         "iteration",
         "success_any",
         "success_last",
@@ -115,7 +122,12 @@ impl IterationMetrics {
         "kl",
         "kl_target",
         "step_mult",
+        "collision_rate",
+        "path_length",
     ];
+    /// The columns of `iterations.csv` before `collision_rate` and
+    /// `path_length` were added: such a file still reads.
+    const OLD_CSV_COLUMNS: usize = 13;
     /// The columns of `timings.csv`.
     pub const TIMINGS_HEADER: [&'static str; 4] =
         ["iteration", "simulate_s", "fit_s", "optimize_s"];
@@ -129,10 +141,12 @@ impl IterationMetrics {
             goal_dist_min: self.goal_dist_min,
             reach_dist_last: self.reach_dist_last,
             reach_dist_min: self.reach_dist_min,
+            collision_rate: self.collision_rate,
+            path_length: self.path_length,
         }
     }
 
-    pub fn csv_row(&self) -> [f64; 13] {
+    pub fn csv_row(&self) -> [f64; 15] {
         [
             self.iteration as f64,
             self.success_any,
@@ -147,6 +161,8 @@ impl IterationMetrics {
             self.kl,
             self.kl_target,
             self.step_mult,
+            self.collision_rate,
+            self.path_length,
         ]
     }
 
@@ -161,9 +177,10 @@ impl IterationMetrics {
 
     /// Rebuilds the metrics from the two CSV rows (timings may be missing).
     pub fn from_rows(row: &[f64], timings: Option<&[f64]>) -> Option<IterationMetrics> {
-        if row.len() != Self::CSV_HEADER.len() {
+        if row.len() != Self::CSV_HEADER.len() && row.len() != Self::OLD_CSV_COLUMNS {
             return None;
         }
+        let extra = |i: usize| row.get(i).copied().unwrap_or(0.0);
         let t = |i: usize| timings.and_then(|t| t.get(i).copied()).unwrap_or(0.0);
         Some(IterationMetrics {
             iteration: row[0] as usize,
@@ -179,6 +196,8 @@ impl IterationMetrics {
             kl: row[10],
             kl_target: row[11],
             step_mult: row[12],
+            collision_rate: extra(13),
+            path_length: extra(14),
             simulate_s: t(1),
             fit_s: t(2),
             optimize_s: t(3),
@@ -208,6 +227,10 @@ pub struct RunSummary {
     pub final_goal_dist_min: Option<f64>,
     pub final_reach_dist_last: Option<f64>,
     pub final_reach_dist_min: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_collision_rate: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_path_length: Option<f64>,
     /// The highest `success_any` over rows k >= 1 (after an update).
     pub best_success_any: Option<f64>,
     /// The first row k >= 1 whose `success_any` reached the run's target
@@ -251,6 +274,9 @@ pub enum RunEventKind {
         reach_dist: f64,
         goal_dist: f64,
         success: bool,
+        /// The arm's contact with the obstacles (tasks that have them).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        clearance: Option<Clearance>,
     },
     RolloutFinished {
         phase: Phase,

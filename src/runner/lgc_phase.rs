@@ -46,6 +46,8 @@ pub struct Checkpoint<O = Lgc> {
 pub struct LoopConfig {
     pub iterations: usize,
     pub samples: usize,
+    /// Rollouts of the last row, the final controller's evaluation.
+    pub eval_samples: usize,
     pub seed: u64,
     /// The task cost the optimiser minimises (to report each rollout's).
     pub cost: CostSum,
@@ -79,7 +81,12 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             return Ok(LoopEnd::Interrupted);
         }
         let clock = Instant::now();
-        let seeds: Vec<u64> = (0..config.samples)
+        let samples = if iteration == config.iterations {
+            config.eval_samples
+        } else {
+            config.samples
+        };
+        let seeds: Vec<u64> = (0..samples)
             .map(|n| noise_seed(config.seed, iteration + 1, n))
             .collect();
         let controller = LgcPolicy(lgc.controller());
@@ -91,7 +98,7 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             (Some(prefix), 0) => prefix.replays,
             _ => 0,
         };
-        let policies: Vec<&dyn Policy> = (0..config.samples)
+        let policies: Vec<&dyn Policy> = (0..samples)
             .map(|n| match &replay {
                 Some(replay) if n < replays => replay as &dyn Policy,
                 _ => &controller as &dyn Policy,
@@ -115,6 +122,8 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             goal_dist_min: batch.goal_dist_min,
             reach_dist_last: batch.reach_dist_last,
             reach_dist_min: batch.reach_dist_min,
+            collision_rate: batch.collision_rate,
+            path_length: batch.path_length,
             sample_cost,
             expected_cost: f64::NAN,
             eta: f64::NAN,

@@ -13,6 +13,12 @@
 //! | `goal_dist_min`   | the smallest goalDist over steps 1..T (m)                      |
 //! | `reach_dist_last` | reachDist (TCP to object) after the last step (m)              |
 //! | `reach_dist_min`  | the smallest reachDist over steps 1..T (m)                     |
+//! | `collided`        | the arm touched an obstacle after some step (never, for a task without obstacles) |
+//! | `path_length`     | the TCP's path over the episode, Σ_t |tcp_t − tcp_{t−1}| for t = 1..T (m) |
+//!
+//! For a task with obstacles an episode in which the arm touched one at any
+//! step is no success: `success_any` also requires `!collided`, and the
+//! step's own test (`sim::env`) already fails every step after a contact.
 //!
 //! A batch of rollouts reports the mean of each over its rollouts (for the
 //! two successes: the share of rollouts, a rate in [0, 1]).
@@ -38,6 +44,8 @@ pub struct EpisodeMetrics {
     pub goal_dist_min: f64,
     pub reach_dist_last: f64,
     pub reach_dist_min: f64,
+    pub collided: bool,
+    pub path_length: f64,
 }
 
 impl EpisodeMetrics {
@@ -48,16 +56,30 @@ impl EpisodeMetrics {
             steps.iter().map(f).fold(f64::INFINITY, f64::min)
         };
         let first_success_step = rollout.first_success_step();
+        let path_length = rollout
+            .feedback
+            .windows(2)
+            .map(|w| distance(&w[0].tcp, &w[1].tcp))
+            .sum();
+        let collided = steps
+            .iter()
+            .any(|f| f.clearance.is_some_and(|c| c.collided));
         EpisodeMetrics {
-            success_any: first_success_step.is_some(),
+            success_any: first_success_step.is_some() && !collided,
             success_last: rollout.horizon() > 0 && last.success,
             first_success_step,
             goal_dist_last: last.goal_dist,
             goal_dist_min: min(|f| f.goal_dist),
             reach_dist_last: last.reach_dist,
             reach_dist_min: min(|f| f.reach_dist),
+            collided,
+            path_length,
         }
     }
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// The metrics of a batch: each episode metric's mean over the rollouts.
@@ -71,6 +93,12 @@ pub struct BatchMetrics {
     pub goal_dist_min: f64,
     pub reach_dist_last: f64,
     pub reach_dist_min: f64,
+    /// Share of the rollouts in which the arm touched an obstacle.
+    #[serde(default)]
+    pub collision_rate: f64,
+    /// Mean TCP path length (m).
+    #[serde(default)]
+    pub path_length: f64,
 }
 
 impl BatchMetrics {
@@ -89,6 +117,8 @@ impl BatchMetrics {
             goal_dist_min: mean(&|e| e.goal_dist_min),
             reach_dist_last: mean(&|e| e.reach_dist_last),
             reach_dist_min: mean(&|e| e.reach_dist_min),
+            collision_rate: mean(&|e| f64::from(u8::from(e.collided))),
+            path_length: mean(&|e| e.path_length),
         }
     }
 }
@@ -116,6 +146,7 @@ mod tests {
                     object: [0.0; 3],
                     goal: [0.0; 3],
                     hand_target: [0.0; 3],
+                    clearance: None,
                 }
             })
             .collect();

@@ -44,7 +44,7 @@ pub fn task_spec(wf: &Workflow) -> TaskSpec {
         workflow::TaskKind::Custom => None,
     };
     let mut spec = match (shipped, task.custom()) {
-        (Some(kind), _) => kind.spec(),
+        (Some(kind), _) => kind.spec_at(task.configuration),
         (None, Some(custom)) => {
             let (object_joint, object_joint_init) = match custom.object_joint {
                 Some((joint, init)) => (Some(joint), init),
@@ -68,6 +68,13 @@ pub fn task_spec(wf: &Workflow) -> TaskSpec {
                 object_joint_init,
                 reward_clip: true,
                 horizon: task.horizon,
+                arm_joints: sim::SAWYER_ARM_JOINTS.map(String::from).to_vec(),
+                finger_actuators: ["r_close".into(), "l_close".into()],
+                hand_quat: sim::META_WORLD_HAND_QUAT,
+                arm_init: None,
+                settle_steps: sim::RESET_SETTLE_STEPS,
+                obstacle_bodies: Vec::new(),
+                no_object: false,
             }
         }
         (None, None) => unreachable!("validate() requires every part of a custom task"),

@@ -73,6 +73,7 @@ pub fn record_step(
         reach_dist: after.reach_dist,
         goal_dist: after.goal_dist,
         success: after.success,
+        clearance: after.clearance,
     })
 }
 

@@ -63,8 +63,9 @@ pub fn run_workflow(
         Sampler::new(model, spec.clone(), wf.seed, wf.run.threads).map_err(RunError::from)?;
 
     // The start and the goal are fixed for the run (one object position).
-    let start = sampler.env().reset(wf.seed);
-    let cost = task_cost(&wf.cost, start.goal, spec.goal_axis);
+    let mut env = sampler.env();
+    let start = env.reset(wf.seed);
+    let cost = task_cost(&wf.cost, start.goal, spec.goal_axis, &env.obstacle_boxes());
 
     let (dir, lgc, resumed_after, offset_s) = match &options.resume {
         Some(root) => {
@@ -123,6 +124,8 @@ pub fn run_workflow(
         final_goal_dist_min: None,
         final_reach_dist_last: None,
         final_reach_dist_min: None,
+        final_collision_rate: None,
+        final_path_length: None,
         best_success_any: None,
         updates_to_target: None,
         wall_s: offset_s,
@@ -247,6 +250,10 @@ impl Phases<'_> {
         let mut config = LoopConfig {
             iterations: plan.iterations,
             samples: wf.lqr.samples,
+            eval_samples: match wf.lqr.eval_samples {
+                0 => wf.lqr.samples,
+                n => n,
+            },
             seed: wf.seed,
             cost,
             llm_prefix: None,
@@ -290,6 +297,8 @@ fn set_final(summary: &mut RunSummary, m: &BatchMetrics) {
     summary.final_goal_dist_min = Some(m.goal_dist_min);
     summary.final_reach_dist_last = Some(m.reach_dist_last);
     summary.final_reach_dist_min = Some(m.reach_dist_min);
+    summary.final_collision_rate = Some(m.collision_rate);
+    summary.final_path_length = Some(m.path_length);
 }
 
 /// Follows the rows for the summary (also across a resume).

@@ -62,7 +62,11 @@ impl RunFiles {
     /// missing or partial file reads as what it holds).
     pub fn iterations(&self) -> Vec<IterationMetrics> {
         let rows = |file: &str| -> Vec<Vec<f64>> {
-            let Ok(mut reader) = csv::Reader::from_path(self.root.join(file)) else {
+            // Flexible: a file written before a column was added reads too.
+            let Ok(mut reader) = csv::ReaderBuilder::new()
+                .flexible(true)
+                .from_path(self.root.join(file))
+            else {
                 return Vec::new();
             };
             reader

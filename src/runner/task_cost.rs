@@ -2,17 +2,25 @@
 //! `l = w_u |u|^2 + w_reach l(d_reach) + w_goal l(d_goal)` with
 //! `l(d) = l1 d^2 + l2 log(d^2 + alpha)`, where `d_reach = |tcp - object|`
 //! and `d_goal` is the object's distance to the goal along the task's axis
-//! (or in full).
+//! (or in full); for a task with obstacles, plus `w_collision` times the
+//! TCP's obstacle penalty (`lgc::ObstacleCost`, a smooth surrogate for the
+//! arm's contacts).
 
 use nalgebra::{DMatrix, DVector};
 
 use super::rollout::{ACTION_DIM, OBJECT, STATE_DIM, TCP};
-use crate::lgc::{ActionCost, CostSum, CostTerm, DistanceCost, Ramp};
-use crate::types::GoalAxis;
+use crate::lgc::{ActionCost, CostSum, CostTerm, DistanceCost, ObstacleCost, Ramp};
+use crate::types::{Aabb, GoalAxis};
 use crate::workflow::CostConfig;
 
-/// Builds eq. (11) with the weights of `[cost]` for a goal fixed for the run.
-pub fn task_cost(weights: &CostConfig, goal: [f64; 3], axis: GoalAxis) -> CostSum {
+/// Builds eq. (11) with the weights of `[cost]` for a goal fixed for the run,
+/// and the obstacle term when `w_collision > 0` and there are obstacles.
+pub fn task_cost(
+    weights: &CostConfig,
+    goal: [f64; 3],
+    axis: GoalAxis,
+    obstacles: &[Aabb],
+) -> CostSum {
     let ramp = Ramp {
         kind: weights.ramp,
         final_multiplier: weights.final_weight,
@@ -48,11 +56,20 @@ pub fn task_cost(weights: &CostConfig, goal: [f64; 3], axis: GoalAxis) -> CostSu
             curvature: weights.curvature,
         })
     };
-    CostSum::new(vec![
+    let mut terms = vec![
         CostTerm::Action(ActionCost::uniform(ACTION_DIM, weights.w_u)),
         distance(reach, DVector::zeros(3), weights.w_reach),
         distance(goal_selection, goal_target, weights.w_goal),
-    ])
+    ];
+    if weights.w_collision > 0.0 && !obstacles.is_empty() {
+        terms.push(CostTerm::Obstacle(ObstacleCost {
+            position: TCP,
+            boxes: obstacles.to_vec(),
+            margin: weights.collision_margin,
+            weight: weights.w_collision,
+        }));
+    }
+    CostSum::new(terms)
 }
 
 #[cfg(test)]
@@ -72,9 +89,10 @@ mod tests {
             ramp: RampKind::Constant,
             final_weight: 1.0,
             curvature: Curvature::Exact,
+            ..CostConfig::default()
         };
         let goal = [0.1, 0.7, 0.05];
-        let cost = task_cost(&weights, goal, GoalAxis::Y);
+        let cost = task_cost(&weights, goal, GoalAxis::Y, &[]);
         let mut x = DVector::zeros(STATE_DIM);
         let tcp = [0.0, 0.6, 0.2];
         let object = [0.02, 0.75, 0.1];

@@ -8,8 +8,12 @@
 //! - Positions are read as the last `mj_step` left them (no extra forward),
 //!   as Meta-World does.
 //! - reset(seed): `mj_resetData`, the fixture placed at a position drawn
-//!   from the task's range by the seed, the object joint set, then the hand
-//!   driven to its start for `RESET_SETTLE_STEPS` control steps.
+//!   from the task's range by the seed, the object joint and (if the task
+//!   gives them) the arm's joints set, then the hand driven to its start for
+//!   the task's `settle_steps` control steps.
+//! - With obstacles (panda-shelf), each step also reports the arm's
+//!   [`Clearance`], and a contact at any step fails the episode: success is
+//!   `goalDist <= threshold` and no collision since reset.
 
 use std::sync::Arc;
 
@@ -19,25 +23,16 @@ use rand_pcg::Pcg64;
 use super::SimError;
 use super::model::{Data, Model, ObjKind, Warning};
 use super::task::TaskSpec;
-pub use crate::types::{Action, Feedback};
+pub use crate::types::{Aabb, Action, Clearance, Feedback};
 
 /// MuJoCo steps per control step (Meta-World's frame_skip).
 pub const FRAME_SKIP: usize = 5;
-/// Control steps that drive the hand to its start on reset (v1: 10).
-pub const RESET_SETTLE_STEPS: usize = 10;
+/// Control steps that drive the hand to its start on reset (Meta-World v1: 10).
+pub const RESET_SETTLE_STEPS: usize = super::task::META_WORLD_SETTLE_STEPS;
 /// The mocap moves this far per unit of action (metres).
 pub const ACTION_SCALE: f64 = 0.01;
-/// The hand's fixed orientation, Meta-World's `[1, 0, 1, 0]` normalised.
-const HAND_QUAT: [f64; 4] = [
-    std::f64::consts::FRAC_1_SQRT_2,
-    0.0,
-    std::f64::consts::FRAC_1_SQRT_2,
-    0.0,
-];
 /// The Sawyer arm's joints, in state order.
-pub const ARM_JOINTS: [&str; 7] = [
-    "right_j0", "right_j1", "right_j2", "right_j3", "right_j4", "right_j5", "right_j6",
-];
+pub const ARM_JOINTS: [&str; 7] = super::task::SAWYER_ARM_JOINTS;
 
 /// Indices resolved once from the names in the task spec.
 #[derive(Debug, Clone)]
@@ -52,6 +47,10 @@ struct Ids {
     finger_right: usize,
     finger_left: usize,
     object_qpos: Option<usize>,
+    /// Per geom: whether it belongs to an obstacle body (empty without obstacles).
+    obstacle_geom: Vec<bool>,
+    /// The largest margin of an obstacle geom: the nearest distance reported.
+    obstacle_margin: f64,
 }
 
 /// One episode's simulation of a task. Owns its `Data`; the `Model` is shared.
@@ -62,6 +61,8 @@ pub struct Env {
     step: usize,
     /// goalDist at reset: the v1 reward's `maxDist`.
     max_dist: f64,
+    /// Whether the arm touched an obstacle at a step since reset.
+    collided: bool,
     last: Option<Feedback>,
 }
 
@@ -75,6 +76,7 @@ impl Env {
             ids,
             step: 0,
             max_dist: 0.0,
+            collided: false,
             last: None,
         })
     }
@@ -123,8 +125,13 @@ impl Env {
         if let Some(adr) = self.ids.object_qpos {
             self.data.qpos_mut()[adr] = self.spec.object_joint_init;
         }
+        if let Some(q) = self.spec.arm_init {
+            for (j, &adr) in self.ids.arm_qpos.iter().enumerate() {
+                self.data.qpos_mut()[adr] = q[j];
+            }
+        }
         let hand_init = self.spec.hand_init;
-        for _ in 0..RESET_SETTLE_STEPS {
+        for _ in 0..self.spec.settle_steps {
             self.set_hand_target(hand_init);
             self.set_fingers(-1.0);
             for _ in 0..FRAME_SKIP {
@@ -133,6 +140,7 @@ impl Env {
         }
         self.step = 0;
         self.max_dist = 0.0;
+        self.collided = false;
         let feedback = self.observe();
         self.max_dist = feedback.goal_dist;
         // The reward needs maxDist, known only now: compute it again.
@@ -180,8 +188,26 @@ impl Env {
         }
         self.step += 1;
         let feedback = self.observe();
+        self.collided = feedback.clearance.is_some_and(|c| c.collided);
         self.last = Some(feedback);
         Ok(feedback)
+    }
+
+    /// The obstacle geoms as world axis-aligned boxes, as the last reset or
+    /// step placed them (a box geom's own box when it is axis-aligned, the
+    /// box around it when it is turned; other geom types are left out).
+    pub fn obstacle_boxes(&self) -> Vec<Aabb> {
+        let model = self.data.model();
+        (0..self.ids.obstacle_geom.len())
+            .filter(|&g| self.ids.obstacle_geom[g])
+            .filter_map(|g| {
+                let half = model.geom_box_half_size(g)?;
+                let (center, r) = self.data.geom_pose(g);
+                let half =
+                    std::array::from_fn(|i| (0..3).map(|j| r[3 * i + j].abs() * half[j]).sum());
+                Some(Aabb { center, half })
+            })
+            .collect()
     }
 
     /// The hand's mocap target (it can run ahead of a blocked hand).
@@ -204,7 +230,7 @@ impl Env {
     fn set_hand_target(&mut self, target: [f64; 3]) {
         let h = self.ids.hand_mocap;
         self.data.mocap_pos_mut()[3 * h..3 * h + 3].copy_from_slice(&target);
-        self.data.mocap_quat_mut()[4 * h..4 * h + 4].copy_from_slice(&HAND_QUAT);
+        self.data.mocap_quat_mut()[4 * h..4 * h + 4].copy_from_slice(&self.spec.hand_quat);
     }
 
     fn set_fingers(&mut self, grip: f64) {
@@ -235,9 +261,12 @@ impl Env {
         let goal = d.site_xpos(self.ids.goal_site);
         let reach_dist = distance(&tcp, &object);
         let goal_dist = match self.spec.goal_axis.index() {
+            _ if self.spec.no_object => reach_dist,
             Some(i) => (object[i] - goal[i]).abs(),
             None => distance(&object, &goal),
         };
+        let clearance = self.clearance();
+        let collided = clearance.is_some_and(|c| c.collided);
         Feedback {
             step: self.step,
             qpos,
@@ -245,12 +274,41 @@ impl Env {
             reward: self.reward(reach_dist, goal_dist),
             reach_dist,
             goal_dist,
-            success: goal_dist <= self.spec.success_threshold,
+            success: goal_dist <= self.spec.success_threshold && !collided,
             tcp,
             object,
             goal,
             hand_target: self.hand_target(),
+            clearance,
         }
+    }
+
+    /// The arm's contact with the obstacles now (`None` without obstacles):
+    /// every reported pair of an obstacle geom and a geom that is not one.
+    /// Before the first step `collided` reports only the present contact.
+    fn clearance(&self) -> Option<Clearance> {
+        if self.ids.obstacle_geom.is_empty() {
+            return None;
+        }
+        let mut c = Clearance {
+            contacts: 0,
+            depth: 0.0,
+            distance: self.ids.obstacle_margin,
+            collided: false,
+        };
+        let is_obstacle = |g: usize| self.ids.obstacle_geom[g];
+        for contact in self.data.contacts() {
+            if is_obstacle(contact.geom1) == is_obstacle(contact.geom2) {
+                continue;
+            }
+            c.distance = c.distance.min(contact.dist);
+            if contact.dist < 0.0 {
+                c.contacts += 1;
+                c.depth = c.depth.max(-contact.dist);
+            }
+        }
+        c.collided = self.collided || c.contacts > 0;
+        Some(c)
     }
 
     /// Meta-World v1's reward template: `-reachDist + R`, where within 5 cm
@@ -283,7 +341,13 @@ fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
     let mut arm_qpos = [0; 7];
     let mut arm_dof = [0; 7];
-    for (j, name) in ARM_JOINTS.iter().enumerate() {
+    if spec.arm_joints.len() != 7 {
+        return Err(SimError::ArmJoints {
+            task: spec.name.clone(),
+            count: spec.arm_joints.len(),
+        });
+    }
+    for (j, name) in spec.arm_joints.iter().enumerate() {
         let id = model.require(ObjKind::Joint, name)?;
         arm_qpos[j] = model.joint_qpos_adr(id);
         arm_dof[j] = model.joint_dof_adr(id);
@@ -309,8 +373,34 @@ fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
     }
     let object_site = model.require(ObjKind::Site, &spec.object_site)?;
     let goal_site = model.require(ObjKind::Site, &spec.goal_site)?;
-    let finger_right = model.require(ObjKind::Actuator, "r_close")?;
-    let finger_left = model.require(ObjKind::Actuator, "l_close")?;
+    let [right, left] = &spec.finger_actuators;
+    let finger_right = model.require(ObjKind::Actuator, right)?;
+    let finger_left = model.require(ObjKind::Actuator, left)?;
+    let obstacle_bodies = spec
+        .obstacle_bodies
+        .iter()
+        .map(|b| model.require(ObjKind::Body, b))
+        .collect::<Result<Vec<_>, _>>()?;
+    let in_obstacle = |mut body: usize| loop {
+        if obstacle_bodies.contains(&body) {
+            return true;
+        }
+        if body == 0 {
+            return false;
+        }
+        body = model.body_parent(body);
+    };
+    let obstacle_geom: Vec<bool> = if obstacle_bodies.is_empty() {
+        Vec::new()
+    } else {
+        (0..model.ngeom())
+            .map(|g| in_obstacle(model.geom_body(g)))
+            .collect()
+    };
+    let obstacle_margin = (0..obstacle_geom.len())
+        .filter(|&g| obstacle_geom[g])
+        .map(|g| model.geom_margin(g))
+        .fold(0.0, f64::max);
     let object_qpos = spec
         .object_joint
         .as_deref()
@@ -331,5 +421,7 @@ fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
         finger_right,
         finger_left,
         object_qpos,
+        obstacle_geom,
+        obstacle_margin,
     })
 }

@@ -15,10 +15,15 @@ mod tasks;
 
 use std::path::PathBuf;
 
-pub use env::{ACTION_SCALE, ARM_JOINTS, Action, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS};
+pub use env::{
+    ACTION_SCALE, ARM_JOINTS, Action, Clearance, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS,
+};
 pub use expert::expert_action;
-pub use model::{Data, Model, ObjKind, Warning, mujoco_version, mujoco_versions};
-pub use task::{GoalAxis, HAND_HIGH, HAND_LOW, TaskKind, TaskSpec};
+pub use model::{Contact, Data, Model, ObjKind, Warning, mujoco_version, mujoco_versions};
+pub use task::{
+    GoalAxis, HAND_HIGH, HAND_LOW, META_WORLD_HAND_QUAT, SAWYER_ARM_JOINTS, TaskKind, TaskSpec,
+};
+pub use tasks::panda_shelf;
 
 /// What can go wrong in the simulator layer.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +45,8 @@ pub enum SimError {
     },
     #[error("body `{body}` in scene {} is not a mocap body (add mocap=\"true\")", path.display())]
     NotMocap { path: PathBuf, body: String },
+    #[error("task {task} names {count} arm joints; the state has exactly 7")]
+    ArmJoints { task: String, count: usize },
     #[error("task {task} names no TCP site")]
     NoTcpSites { task: String },
     #[error(

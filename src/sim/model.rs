@@ -263,6 +263,50 @@ impl Model {
     pub fn neq(&self) -> usize {
         self.m().neq as usize
     }
+
+    pub fn ngeom(&self) -> usize {
+        self.m().ngeom as usize
+    }
+
+    /// The body a geom belongs to.
+    pub fn geom_body(&self, geom: usize) -> usize {
+        let m = self.m();
+        self.int_at(m.geom_bodyid, m.ngeom as usize, geom) as usize
+    }
+
+    /// A body's parent (the world body 0 is its own parent).
+    pub fn body_parent(&self, body: usize) -> usize {
+        let m = self.m();
+        self.int_at(m.body_parentid, m.nbody as usize, body) as usize
+    }
+
+    /// A geom's collision margin (m).
+    pub fn geom_margin(&self, geom: usize) -> f64 {
+        let m = self.m();
+        assert!(geom < m.ngeom as usize, "geom {geom} out of range");
+        // SAFETY: geom_margin has one number per geom; geom is in range.
+        unsafe { *m.geom_margin.add(geom) }
+    }
+
+    /// A box geom's half-sizes; `None` for any other geom type.
+    pub fn geom_box_half_size(&self, geom: usize) -> Option<[f64; 3]> {
+        let m = self.m();
+        let kind = self.int_at(m.geom_type, m.ngeom as usize, geom);
+        (kind == ffi::mjtGeom_::mjGEOM_BOX as i32).then(|| {
+            // SAFETY: geom_size has 3 numbers per geom; geom is in range.
+            let p = unsafe { std::slice::from_raw_parts(m.geom_size.add(3 * geom), 3) };
+            [p[0], p[1], p[2]]
+        })
+    }
+}
+
+/// One contact MuJoCo found in the last step: two geoms and their signed
+/// distance (negative when they penetrate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    pub geom1: usize,
+    pub geom2: usize,
+    pub dist: f64,
 }
 
 impl Drop for Model {
@@ -390,6 +434,32 @@ impl Data {
         let d = unsafe { self.raw.as_ref() };
         let p = unsafe { std::slice::from_raw_parts(d.xpos.add(3 * body), 3) };
         [p[0], p[1], p[2]]
+    }
+
+    /// The contacts of the last `step`/`forward`, including those within a
+    /// geom's margin that are not active (`gap`).
+    pub fn contacts(&self) -> impl Iterator<Item = Contact> + '_ {
+        // SAFETY: live mjData; `contact` holds `ncon` initialised entries.
+        let d = unsafe { self.raw.as_ref() };
+        let all = unsafe { std::slice::from_raw_parts(d.contact, d.ncon.max(0) as usize) };
+        all.iter().map(|c| Contact {
+            geom1: c.geom1 as usize,
+            geom2: c.geom2 as usize,
+            dist: c.dist,
+        })
+    }
+
+    /// World position and rotation (row-major 3 x 3) of a geom.
+    pub fn geom_pose(&self, geom: usize) -> ([f64; 3], [f64; 9]) {
+        let m = self.model.m();
+        assert!(geom < m.ngeom as usize, "geom {geom} out of range");
+        // SAFETY: geom_xpos / geom_xmat hold 3 / 9 numbers per geom; in range.
+        let d = unsafe { self.raw.as_ref() };
+        let p = unsafe { std::slice::from_raw_parts(d.geom_xpos.add(3 * geom), 3) };
+        let r = unsafe { std::slice::from_raw_parts(d.geom_xmat.add(9 * geom), 9) };
+        let mut rot = [0.0; 9];
+        rot.copy_from_slice(r);
+        ([p[0], p[1], p[2]], rot)
     }
 
     /// Simulated time in seconds.

@@ -80,6 +80,61 @@ pub struct TaskSpec {
     pub reward_clip: bool,
     /// Steps per episode (T).
     pub horizon: usize,
+    /// The arm's seven joints, in state order.
+    #[serde(default = "sawyer_arm_joints")]
+    pub arm_joints: Vec<String>,
+    /// The finger actuators `[right, left]`: right gets the grip `u3`, left `-u3`.
+    #[serde(default = "sawyer_finger_actuators")]
+    pub finger_actuators: [String; 2],
+    /// The hand's fixed orientation (w, x, y, z), held by the mocap.
+    #[serde(default = "meta_world_hand_quat")]
+    pub hand_quat: [f64; 4],
+    /// Arm joint angles set on reset before the settle (`None`: the scene's qpos0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_init: Option<[f64; 7]>,
+    /// Control steps that drive the hand to `hand_init` on reset.
+    #[serde(default = "meta_world_settle_steps")]
+    pub settle_steps: usize,
+    /// Bodies whose geoms are obstacles: an arm contact with one is a
+    /// collision, and a collision at any step fails the episode.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacle_bodies: Vec<String>,
+    /// A reaching task: nothing is moved, the object site is the goal, and
+    /// goalDist is reachDist (TCP to goal, the full 3-D distance).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub no_object: bool,
+}
+
+/// The Sawyer arm's joints, in state order.
+pub const SAWYER_ARM_JOINTS: [&str; 7] = [
+    "right_j0", "right_j1", "right_j2", "right_j3", "right_j4", "right_j5", "right_j6",
+];
+
+/// The hand's orientation in the Meta-World tasks: Meta-World's `[1, 0, 1, 0]`, normalised.
+pub const META_WORLD_HAND_QUAT: [f64; 4] = [
+    std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+];
+
+/// Control steps of Meta-World v1's reset settle.
+pub const META_WORLD_SETTLE_STEPS: usize = 10;
+
+fn sawyer_arm_joints() -> Vec<String> {
+    SAWYER_ARM_JOINTS.map(String::from).to_vec()
+}
+
+fn sawyer_finger_actuators() -> [String; 2] {
+    ["r_close".into(), "l_close".into()]
+}
+
+fn meta_world_hand_quat() -> [f64; 4] {
+    META_WORLD_HAND_QUAT
+}
+
+fn meta_world_settle_steps() -> usize {
+    META_WORLD_SETTLE_STEPS
 }
 
 impl TaskSpec {
@@ -105,6 +160,13 @@ impl TaskSpec {
             object_joint_init: 0.0,
             reward_clip: true,
             horizon: 200,
+            arm_joints: sawyer_arm_joints(),
+            finger_actuators: sawyer_finger_actuators(),
+            hand_quat: META_WORLD_HAND_QUAT,
+            arm_init: None,
+            settle_steps: META_WORLD_SETTLE_STEPS,
+            obstacle_bodies: Vec::new(),
+            no_object: false,
         }
     }
 

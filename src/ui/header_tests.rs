@@ -36,6 +36,7 @@ fn the_elapsed_time_ticks_between_events_during_a_long_llm_call() {
             reach_dist: 0.1,
             goal_dist: 0.1,
             success: false,
+            clearance: None,
         },
     ));
     assert_eq!(state.shown_elapsed_s(), 40.0);

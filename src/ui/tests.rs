@@ -70,6 +70,7 @@ fn step(phase: Phase, iteration: Option<usize>, rollout: usize, step: usize, t: 
             reach_dist,
             goal_dist,
             success: goal_dist < 0.01,
+            clearance: None,
         },
     )
 }
@@ -103,6 +104,8 @@ fn metrics(i: usize) -> IterationMetrics {
         goal_dist_min: 0.02 / i as f64,
         reach_dist_last: 0.15 / i as f64,
         reach_dist_min: 0.1 / i as f64,
+        collision_rate: 0.0,
+        path_length: 0.5,
         sample_cost: -1790.7 - 150.0 * i as f64,
         expected_cost: -1800.0 - 150.0 * i as f64,
         eta: 3.7 / i as f64,
@@ -147,6 +150,8 @@ fn summary(outcome: RunOutcome, completed: usize) -> RunSummary {
         final_goal_dist_min: Some(0.0008),
         final_reach_dist_last: Some(0.0213),
         final_reach_dist_min: Some(0.0201),
+        final_collision_rate: None,
+        final_path_length: None,
         best_success_any: Some(1.0),
         updates_to_target: Some(5),
         wall_s: 4.2,

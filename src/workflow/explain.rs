@@ -213,7 +213,7 @@ fn required_key(key: &str) -> (String, String) {
             "[task] with kind = \"button-press\" and scene = \"../scenes/button_press.xml\"",
         ),
         "task.kind" => (
-            "one of: button-press, drawer-close, window-close, custom",
+            "one of: button-press, drawer-close, window-close, panda-shelf, custom",
             "kind = \"button-press\"",
         ),
         "task.scene" => (

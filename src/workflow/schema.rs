@@ -260,6 +260,10 @@ pub struct TaskConfig {
     /// T: steps per episode, >= 1.
     #[serde(default = "default_horizon")]
     pub horizon: usize,
+    /// Which of the task's fixed start-to-goal configurations to run
+    /// (panda-shelf: 0..=9); the other tasks have one, 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub configuration: usize,
     /// The tool centre point is the mean of these sites.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tcp_sites: Option<Vec<String>>,
@@ -293,6 +297,10 @@ pub struct TaskConfig {
 
 fn default_horizon() -> usize {
     200
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// The parts of a custom task, all present (see [`TaskConfig::custom`]).
@@ -337,7 +345,8 @@ impl TaskConfig {
 }
 
 /// `[cost]`: eq. (11), `l = w_u |u|^2 + w_reach l(d_reach) + w_goal l(d_goal)`
-/// with `l(d) = l1 d^2 + l2 log(d^2 + alpha)`.
+/// with `l(d) = l1 d^2 + l2 log(d^2 + alpha)`, plus for a task with
+/// obstacles `w_collision Σ_b max(0, collision_margin - sd_b(tcp))^2`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CostConfig {
@@ -355,6 +364,11 @@ pub struct CostConfig {
     /// or `non_negative` (its concave radial part clamped to zero, a
     /// Gauss-Newton-like model with exact value and gradient).
     pub curvature: Curvature,
+    /// Weight of the obstacle penalty on the TCP (tasks with obstacles only;
+    /// 0 switches it off).
+    pub w_collision: f64,
+    /// How far from an obstacle the penalty starts (m), > 0.
+    pub collision_margin: f64,
 }
 
 impl Default for CostConfig {
@@ -369,6 +383,8 @@ impl Default for CostConfig {
             ramp: RampKind::Constant,
             final_weight: 1.0,
             curvature: Curvature::NonNegative,
+            w_collision: 0.0,
+            collision_margin: 0.05,
         }
     }
 }
@@ -381,6 +397,8 @@ pub struct LqrConfig {
     pub iterations: usize,
     /// N: rollouts per iteration, >= 2.
     pub samples: usize,
+    /// Rollouts of the last row, the final controller's evaluation; 0: N.
+    pub eval_samples: usize,
     /// Base KL step epsilon, > 0.
     pub kl_step: f64,
     pub min_step_mult: f64,
@@ -417,6 +435,7 @@ impl Default for LqrConfig {
         LqrConfig {
             iterations: 10,
             samples: 5,
+            eval_samples: 0,
             kl_step: lgc.kl_step,
             min_step_mult: lgc.min_step_mult,
             max_step_mult: lgc.max_step_mult,
@@ -543,7 +562,13 @@ mod tests {
     fn task_kinds_are_spelled_as_sim_names_them() {
         assert_eq!(
             TaskKind::spellings(),
-            ["button-press", "drawer-close", "window-close", "custom"]
+            [
+                "button-press",
+                "drawer-close",
+                "window-close",
+                "panda-shelf",
+                "custom"
+            ]
         );
         for name in TaskKind::spellings() {
             assert_eq!(TaskKind::from_name(&name).unwrap().as_str(), name);

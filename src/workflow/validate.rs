@@ -199,6 +199,11 @@ impl Checker<'_> {
     fn task(&self, w: &Workflow) -> Result<(), WorkflowError> {
         let t = &w.task;
         self.within("task.horizon", t.horizon, 1, MAX_HORIZON)?;
+        let configurations = match t.kind {
+            TaskKind::Shipped(kind) => kind.configurations(),
+            TaskKind::Custom => 1,
+        };
+        self.within("task.configuration", t.configuration, 0, configurations - 1)?;
         if t.kind != TaskKind::Custom {
             if let Some(k) = CUSTOM_KEYS.iter().find(|k| (k.given)(t)) {
                 return Err(WorkflowError::NotAllowed {
@@ -359,6 +364,7 @@ impl Checker<'_> {
             ("cost.w_goal", c.w_goal),
             ("cost.l1", c.l1),
             ("cost.l2", c.l2),
+            ("cost.w_collision", c.w_collision),
         ] {
             self.non_negative(
                 key,
@@ -369,6 +375,7 @@ impl Checker<'_> {
             )?;
         }
         self.positive("cost.alpha", c.alpha)?;
+        self.positive("cost.collision_margin", c.collision_margin)?;
         self.non_negative(
             "cost.final_weight",
             c.final_weight,
@@ -380,6 +387,7 @@ impl Checker<'_> {
         let q = &w.lqr;
         self.within("lqr.iterations", q.iterations, 1, 100_000)?;
         self.within("lqr.samples", q.samples, 2, 10_000)?;
+        self.within("lqr.eval_samples", q.eval_samples, 0, 10_000)?;
         self.positive("lqr.kl_step", q.kl_step)?;
         self.positive("lqr.min_step_mult", q.min_step_mult)?;
         self.positive("lqr.max_step_mult", q.max_step_mult)?;

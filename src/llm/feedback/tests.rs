@@ -19,7 +19,7 @@ fn system(axis: &str) -> Message {
 }
 
 fn state(goal: f64, reach: f64) -> String {
-    state_message(&[0.1; 14], -reach, goal, reach, goal <= 0.02)
+    state_message(&[0.1; 14], -reach, goal, reach, goal <= 0.02, None)
 }
 
 fn demos(n: usize, reach: f64) -> Vec<DemoStep> {
@@ -31,6 +31,7 @@ fn demos(n: usize, reach: f64) -> Vec<DemoStep> {
             goal_dist: 0.05,
             reach_dist: reach - 0.001 * step as f64,
             success: false,
+            clearance: None,
             action: [0.5, -0.3, 0.1 * step as f64 / n as f64, -1.0],
         })
         .collect()

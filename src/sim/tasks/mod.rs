@@ -60,4 +60,28 @@ shipped_tasks! {
     ButtonPress => button_press,
     DrawerClose => drawer_close,
     WindowClose => window_close,
+    PandaShelf => panda_shelf,
+}
+
+impl TaskKind {
+    /// How many fixed start-to-goal configurations the task has; 1 for a
+    /// task whose one configuration the seed randomises (the Meta-World tasks).
+    pub fn configurations(self) -> usize {
+        match self {
+            TaskKind::PandaShelf => panda_shelf::CONFIGURATIONS.len(),
+            _ => 1,
+        }
+    }
+
+    /// The spec of configuration `index` (< [`configurations`](Self::configurations)).
+    pub fn spec_at(self, index: usize) -> TaskSpec {
+        assert!(
+            index < self.configurations(),
+            "{self} has no configuration {index}"
+        );
+        match self {
+            TaskKind::PandaShelf => panda_shelf::spec_at(self.spec(), index),
+            _ => self.spec(),
+        }
+    }
 }
