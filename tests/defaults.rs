@@ -31,7 +31,10 @@ fn defaults() -> toml::Table {
 
 #[test]
 fn base_toml_is_the_built_in_defaults_key_by_key() {
-    let text = std::fs::read_to_string("workflows/base.toml").unwrap();
+    // An absolute path: the Jail test beside this one changes the process's
+    // working directory while it runs.
+    let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("workflows/base.toml");
+    let text = std::fs::read_to_string(base).unwrap();
     let base: toml::Table = text.parse().unwrap();
     let defaults = defaults();
     let flat = |t: &toml::Table| -> Vec<(String, toml::Value)> {

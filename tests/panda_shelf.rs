@@ -220,3 +220,28 @@ fn a_short_crto_run_records_the_collision_columns() {
         &llm[..llm.len().min(2000)]
     );
 }
+
+#[test]
+fn a_configuration_the_task_lacks_is_a_clear_exit_2() {
+    let check = |workflow: &str, set: &str| {
+        let out = common::crto()
+            .args(["check", workflow, "--set", set])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, err) = check("workflows/panda-shelf-lgc.toml", "task.configuration=10");
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("task.configuration") && err.contains("from 0 to 9"),
+        "{err}"
+    );
+    let (code, err) = check("workflows/button-press-lgc.toml", "task.configuration=1");
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("remove task.configuration"), "{err}");
+    let (code, err) = check("workflows/panda-shelf-lgc.toml", "task.configuration=9");
+    assert_eq!(code, Some(0), "{err}");
+}

@@ -203,6 +203,14 @@ impl Checker<'_> {
             TaskKind::Shipped(kind) => kind.configurations(),
             TaskKind::Custom => 1,
         };
+        if configurations == 1 && t.configuration != 0 {
+            return Err(self.invalid(
+                "task.configuration",
+                "0: the task has one configuration (the seed draws its object position)".into(),
+                t.configuration.to_string(),
+                "remove task.configuration (only panda-shelf has several)".into(),
+            ));
+        }
         self.within("task.configuration", t.configuration, 0, configurations - 1)?;
         if t.kind != TaskKind::Custom {
             if let Some(k) = CUSTOM_KEYS.iter().find(|k| (k.given)(t)) {
