@@ -8,6 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 cargo build --release --quiet
-./target/release/crto --version
-./target/release/crto check workflows/button-press.toml
-bash scripts/llm-server.sh with ./target/release/crto run workflows/button-press.toml --headless "$@"
+crto="${CARGO_TARGET_DIR:-target}/release/crto"
+"$crto" --version
+"$crto" check workflows/button-press.toml
+bash scripts/llm-server.sh with "$crto" run workflows/button-press.toml --headless "$@"

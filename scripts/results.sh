@@ -16,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 cargo build --release
-crto=target/release/crto
+crto="${CARGO_TARGET_DIR:-target}/release/crto"
 runs=${RESULTS_RUNS:-runs/results}
 out=docs/results
 
@@ -28,11 +28,14 @@ out=docs/results
 for e in ablation ablation-lgc ablation-weight ablation-h60; do
   "$crto" sweep "workflows/experiments/$e.toml" --jobs 2 --out "$runs/$e"
 done
-# Table I (panda-shelf): the w_collision choice on the tuning seeds 1-3,
-# then LGC, CRTO + feedback and CRTO + oracle on the evaluation seed 101.
+# Table I (panda-shelf): the w_collision and init_around choices on the
+# tuning seeds 1-3, then LGC, CRTO + feedback and CRTO + oracle on the
+# evaluation seed 101.
 "$crto" sweep workflows/experiments/table1-tuning.toml --jobs 2 --out "$runs/table1-tuning"
+"$crto" sweep workflows/experiments/table1-crto-tuning.toml --jobs 2 --out "$runs/table1-crto-tuning"
 "$crto" sweep workflows/experiments/table1.toml --jobs 2 --out "$runs/table1"
 "$crto" compare "$runs/table1-tuning" --by cost.w_collision --out "$out/table1-tuning"
+"$crto" compare "$runs/table1-crto-tuning" --by lqr.init_around --out "$out/table1-crto-tuning"
 "$crto" compare "$runs/table1" --out "$out/table1"
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"

@@ -186,6 +186,7 @@ fn every_shipped_experiment_lists_its_runs() {
         ("ablation-h60.toml", 5),
         ("table1.toml", 30),
         ("table1-tuning.toml", 120),
+        ("table1-crto-tuning.toml", 60),
     ];
     let mut seen = 0;
     for entry in std::fs::read_dir(repo("workflows/experiments")).unwrap() {
