@@ -103,6 +103,9 @@ pub struct UiState {
     /// Rollouts finished in the current iteration.
     pub rollouts_done: usize,
     pub trace: Option<StepTrace>,
+    /// The task has obstacles (its steps report a clearance): the table
+    /// shows the collision rate.
+    pub obstacles: bool,
     pub iterations: Vec<IterationMetrics>,
     pub exchanges: Vec<LlmExchange>,
     /// Exchanges dropped from the front to keep memory bounded.
@@ -151,6 +154,7 @@ impl UiState {
             last_event_at: None,
             rollouts_done: 0,
             trace: None,
+            obstacles: false,
             iterations: Vec::new(),
             exchanges: Vec::new(),
             exchanges_dropped: 0,
@@ -261,8 +265,10 @@ impl UiState {
                 step,
                 reach_dist,
                 goal_dist,
+                clearance,
                 ..
             } => {
+                self.obstacles |= clearance.is_some();
                 self.phase = match (phase, iteration) {
                     (Phase::Llm, _) => RunPhase::Llm { step: *step },
                     // The last row is the final controller's evaluation.

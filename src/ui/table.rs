@@ -84,7 +84,20 @@ impl UiState {
         );
         let block = block(Span::styled(title, t.title()), t.border(focused));
         let inner = block.inner(area);
-        let columns = Self::table_columns(inner.width);
+        let mut columns = Self::table_columns(inner.width);
+        if self.obstacles {
+            // The collision rate after the successes; columns from the
+            // right make room for it.
+            let at = columns
+                .iter()
+                .position(|c| *c == Column::SuccessLast)
+                .unwrap_or(2)
+                + 1;
+            columns.insert(at.min(columns.len()), Column::Collided);
+            while Column::row_width(&columns) > inner.width && columns.len() > 4 {
+                columns.pop();
+            }
+        }
         let visible = inner.height.saturating_sub(1) as usize;
         let len = self.iterations.len();
         let end = self.table_selected.map_or(len, |i| i + 1).min(len);
@@ -98,6 +111,7 @@ impl UiState {
                     match c {
                         Column::Success if m.success_any >= 0.9 => cell.style(t.good()),
                         Column::SuccessLast if m.success_last >= 0.9 => cell.style(t.good()),
+                        Column::Collided if m.collision_rate > 0.0 => cell.style(t.bad()),
                         _ => cell,
                     }
                 });
@@ -132,12 +146,16 @@ pub(super) enum Column {
     Cost,
     Success,
     SuccessLast,
+    /// The share of rollouts that touched an obstacle (tasks with obstacles).
+    Collided,
     GoalDist,
     GoalDistMin,
     Eta,
     Kl,
     Step,
-    Times { digits: usize },
+    Times {
+        digits: usize,
+    },
 }
 
 impl Column {
@@ -147,6 +165,7 @@ impl Column {
             Column::Cost => "   cost",
             Column::Success => "s.any",
             Column::SuccessLast => "s.last",
+            Column::Collided => " coll",
             Column::GoalDist => "gd.last",
             Column::GoalDistMin => " gd.min",
             Column::Eta => "   eta",
@@ -163,6 +182,7 @@ impl Column {
             Column::Cost => 7,
             Column::Success => 5,
             Column::SuccessLast => 6,
+            Column::Collided => 5,
             Column::GoalDist => 7,
             Column::GoalDistMin => 7,
             Column::Eta => 6,
@@ -186,6 +206,7 @@ impl Column {
             Column::Cost => fit(m.sample_cost, 1, 7),
             Column::Success => format!("{:>5.2}", m.success_any),
             Column::SuccessLast => format!("{:>6.2}", m.success_last),
+            Column::Collided => format!("{:>5.2}", m.collision_rate),
             Column::GoalDist => format!("{:>7.4}", m.goal_dist_last),
             Column::GoalDistMin => format!("{:>7.4}", m.goal_dist_min),
             Column::Eta => format!("{:>6.1e}", m.eta),

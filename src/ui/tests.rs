@@ -551,3 +551,32 @@ fn the_phase_follows_the_run() {
     assert!(header_line(&lgc_state(&events)).contains("evaluating the final controller"));
     assert!(header_line(&lgc_state(&finished())).contains("│done "));
 }
+
+#[test]
+fn a_task_with_obstacles_gets_a_collision_column() {
+    let plain = draw(&lgc_state(&mid_lqr()), 120, 36).backend().to_string();
+    assert!(
+        !plain.contains(" coll") && !plain.contains(" 0.37"),
+        "{plain}"
+    );
+    // The same run on a task whose steps report a clearance.
+    let mut events = mid_lqr();
+    for e in &mut events {
+        if let RunEventKind::StepTaken { clearance, .. } = &mut e.event {
+            *clearance = Some(crate::types::Clearance {
+                contacts: 1,
+                depth: 0.002,
+                distance: -0.002,
+                collided: true,
+            });
+        }
+        if let RunEventKind::IterationFinished(m) = &mut e.event {
+            m.collision_rate = 0.37;
+        }
+    }
+    for width in [120, 80] {
+        let shown = draw(&lgc_state(&events), width, 36).backend().to_string();
+        assert!(shown.contains(" coll"), "{width} columns:\n{shown}");
+        assert!(shown.contains(" 0.37"), "{width} columns:\n{shown}");
+    }
+}
