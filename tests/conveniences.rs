@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::crto;
+use common::{assert_ok, crto};
 
 fn stdout_of(args: &[&str]) -> String {
     let out = crto().args(args).output().unwrap();
@@ -109,16 +109,11 @@ fn require_success_exits_1_when_the_final_controller_falls_short() {
     );
     // The same run with a bar it clears exits 0.
     let out = tempfile::tempdir().unwrap();
-    let run = crto()
-        .args(["run", "workflows/button-press-lgc.toml", "--headless"])
-        .args(["--set", "task.horizon=20", "--set", "lqr.iterations=1"])
-        .args(["--require-success", "0", "--out"])
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    assert_ok(
+        crto()
+            .args(["run", "workflows/button-press-lgc.toml", "--headless"])
+            .args(["--set", "task.horizon=20", "--set", "lqr.iterations=1"])
+            .args(["--require-success", "0", "--out"])
+            .arg(out.path()),
     );
 }

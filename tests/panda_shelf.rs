@@ -171,27 +171,22 @@ fn the_seed_draws_nothing_and_the_configuration_everything() {
 #[test]
 fn a_short_crto_run_records_the_collision_columns() {
     let out = tempfile::tempdir().unwrap();
-    let run = common::crto()
-        .args([
-            "run",
-            "workflows/panda-shelf-crto.toml",
-            "--headless",
-            "--out",
-        ])
-        .arg(out.path())
-        .args([
-            "--set",
-            "llm.provider=\"oracle\"",
-            "--set",
-            "task.configuration=6",
-        ])
-        .args(["--set", "lqr.iterations=2", "--set", "lqr.eval_samples=8"])
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    common::assert_ok(
+        common::crto()
+            .args([
+                "run",
+                "workflows/panda-shelf-crto.toml",
+                "--headless",
+                "--out",
+            ])
+            .arg(out.path())
+            .args([
+                "--set",
+                "llm.provider=\"oracle\"",
+                "--set",
+                "task.configuration=6",
+            ])
+            .args(["--set", "lqr.iterations=2", "--set", "lqr.eval_samples=8"]),
     );
     let dir = common::only_run_dir(out.path());
     let csv = std::fs::read_to_string(dir.join("iterations.csv")).unwrap();

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{crto, only_run_dir as run_dir, resume, run_until_iteration};
+use common::{assert_ok, crto, only_run_dir as run_dir, resume, run_until_iteration};
 use serde_json::Value;
 use server::Server;
 
@@ -180,18 +180,13 @@ fn a_second_writer_is_refused_while_the_first_runs() {
 #[test]
 fn run_json_records_the_command_line_the_settings_and_their_origins_and_the_versions() {
     let out = tempfile::tempdir().unwrap();
-    let run = crto()
-        .args(["run", "workflows/button-press-lgc.toml", "--headless"])
-        .args(["--set", "lqr.iterations=1", "--set", "task.horizon=30"])
-        .env("CRTO_LQR__SAMPLES", "3")
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    assert_ok(
+        crto()
+            .args(["run", "workflows/button-press-lgc.toml", "--headless"])
+            .args(["--set", "lqr.iterations=1", "--set", "task.horizon=30"])
+            .env("CRTO_LQR__SAMPLES", "3")
+            .arg("--out")
+            .arg(out.path()),
     );
     let dir = run_dir(out.path());
     let start = &json(&dir.join("run.json"))["starts"][0];

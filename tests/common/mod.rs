@@ -20,6 +20,19 @@ pub fn crto() -> Command {
     cmd
 }
 
+/// Runs `cmd` and returns its output; fails the test, with the command and
+/// its stderr, unless it exits 0.
+pub fn assert_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The single run directory a run wrote under `out` (`out/<name>/<run>`).
 pub fn only_run_dir(out: &Path) -> PathBuf {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(out)

@@ -15,16 +15,7 @@ pub fn output(cmd: &mut Command) -> Output {
     cmd.output().unwrap()
 }
 
-pub fn assert_ok(cmd: &mut Command) -> Output {
-    let out = output(cmd);
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+pub use super::common::assert_ok;
 
 /// Short runs: 50 steps, two iterations.
 pub const SHORT: [&str; 4] = ["--set", "task.horizon=50", "--set", "lqr.iterations=2"];
