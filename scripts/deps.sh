@@ -2,11 +2,15 @@
 # Installs what crto needs on Debian 12, once: MuJoCo 2.2.2
 # (libmujoco-dev) and libclang (bindgen generates the MuJoCo bindings from
 # its headers), python3-venv for the local LLM server's venv, tmux for
-# the terminal-UI test. Safe to run
+# the terminal-UI test, and EGL with Mesa's software OpenGL driver for
+# `crto render` and the UI's scene panel (MuJoCo's renderer, offscreen; a
+# GPU driver is used instead where there is one). ffmpeg is optional: only
+# `crto render --out FILE.mp4` needs it. Safe to run
 # again: it installs nothing already there.
 set -euo pipefail
 
-packages=(libmujoco-dev libclang-dev pkg-config python3-venv tmux)
+packages=(libmujoco-dev libclang-dev pkg-config python3-venv tmux
+  libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -51,6 +51,10 @@ pub enum Command {
     /// Draw a run's figures (per step, per iteration) as PNG and SVG; several
     /// runs are drawn one line each (the paper's Fig. 3: one LLM per line).
     Plot(PlotArgs),
+    /// Film a recorded episode of a run (the final controller's by default):
+    /// re-simulated exactly from the run directory and drawn by MuJoCo's
+    /// renderer offscreen, as a GIF, an MP4 or a PNG contact sheet.
+    Render(crate::report::video::RenderArgs),
     /// Compare runs: per task, each group's mean and 95 % bootstrap CI over
     /// seeds against the updates (PNG, SVG), and a markdown table with the
     /// paired per-seed differences against a baseline group.
@@ -167,6 +171,7 @@ pub fn run<T: Into<std::ffi::OsString> + Clone>(
         Command::Expert(args) => expert(&args, out),
         Command::View(args) => view_command(&args),
         Command::Plot(args) => plot_command(&args, out),
+        Command::Render(args) => render_command(&args, out),
         Command::Compare(args) => compare_command(&args, out),
         Command::Sweep(args) => sweep_command(&args, out),
         Command::List { what } => write_stdout(out, &crate::catalog::list(what)),
@@ -550,6 +555,25 @@ fn plot_command(args: &PlotArgs, out: &mut dyn Write) -> Result<(), Error> {
     .map_err(report_error)?;
     let text: String = files.iter().map(|f| format!("{}\n", f.display())).collect();
     write_stdout(out, &text)
+}
+
+fn render_command(
+    args: &crate::report::video::RenderArgs,
+    out: &mut dyn Write,
+) -> Result<(), Error> {
+    let rendered = crate::report::video::render(args).map_err(|e| match e.exit_code() {
+        2 => Error::Usage(e.to_string()),
+        _ => Error::Failed(e.to_string()),
+    })?;
+    crate::say!(
+        "rendered {} ({} frames): re-simulated in {:.2}s, drawn in {:.2}s, encoded in {:.2}s",
+        rendered.label,
+        rendered.frames,
+        rendered.replay_s,
+        rendered.draw_s,
+        rendered.encode_s
+    );
+    write_stdout(out, &format!("{}\n", rendered.path.display()))
 }
 
 fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error> {

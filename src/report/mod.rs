@@ -14,6 +14,7 @@ pub mod plot;
 pub mod runs;
 pub mod stats;
 mod table1;
+pub mod video;
 
 use std::path::PathBuf;
 

@@ -24,6 +24,7 @@ pub mod optimizer;
 pub mod plan;
 pub mod provenance;
 pub mod record;
+pub mod replay;
 pub mod rollout;
 pub mod run;
 pub mod run_files;

@@ -10,6 +10,8 @@ mod expert;
 mod ffi;
 #[allow(unsafe_code)]
 mod model;
+#[allow(unsafe_code)]
+pub mod render;
 mod task;
 mod tasks;
 
@@ -19,7 +21,9 @@ pub use env::{
     ACTION_SCALE, ARM_JOINTS, Action, Clearance, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS,
 };
 pub use expert::expert_action;
-pub use model::{Contact, Data, Model, ObjKind, Warning, mujoco_version, mujoco_versions};
+pub use model::{
+    Contact, Data, Model, ObjKind, SceneState, Warning, mujoco_version, mujoco_versions,
+};
 pub use task::{
     GoalAxis, HAND_HIGH, HAND_LOW, META_WORLD_HAND_QUAT, SAWYER_ARM_JOINTS, TaskKind, TaskSpec,
 };

@@ -19,6 +19,7 @@ pub enum ObjKind {
     Joint,
     Site,
     Actuator,
+    Camera,
 }
 
 impl ObjKind {
@@ -28,6 +29,7 @@ impl ObjKind {
             ObjKind::Joint => ffi::mjtObj_::mjOBJ_JOINT,
             ObjKind::Site => ffi::mjtObj_::mjOBJ_SITE,
             ObjKind::Actuator => ffi::mjtObj_::mjOBJ_ACTUATOR,
+            ObjKind::Camera => ffi::mjtObj_::mjOBJ_CAMERA,
         };
         obj as c_int
     }
@@ -39,6 +41,7 @@ impl ObjKind {
             ObjKind::Joint => "joint",
             ObjKind::Site => "site",
             ObjKind::Actuator => "actuator",
+            ObjKind::Camera => "camera",
         }
     }
 }
@@ -132,6 +135,25 @@ impl Model {
         }
     }
 
+    /// Sets the offscreen framebuffer's size, which MuJoCo reads when a
+    /// rendering context is made for the model (`sim::render`); it has no
+    /// effect on simulation. Only an unshared model can be changed.
+    pub fn set_offscreen_size(&mut self, width: u32, height: u32) {
+        // SAFETY: `raw` is a live model owned by self, borrowed mutably.
+        let m = unsafe { self.raw.as_mut() };
+        m.vis.global.offwidth = width as c_int;
+        m.vis.global.offheight = height as c_int;
+    }
+
+    /// The free camera's vertical field of view (degrees).
+    pub fn free_camera_fovy(&self) -> f64 {
+        f64::from(self.m().vis.global.fovy)
+    }
+
+    pub(super) fn raw(&self) -> *const ffi::mjModel {
+        self.raw.as_ptr()
+    }
+
     fn m(&self) -> &ffi::mjModel {
         // SAFETY: `raw` is a live model owned by self.
         unsafe { self.raw.as_ref() }
@@ -168,6 +190,7 @@ impl Model {
             ObjKind::Joint => m.njnt,
             ObjKind::Site => m.nsite,
             ObjKind::Actuator => m.nu,
+            ObjKind::Camera => m.ncam,
         };
         (0..count)
             .filter_map(|id| {
@@ -362,6 +385,29 @@ impl Data {
         &self.model
     }
 
+    pub(super) fn raw_mut(&mut self) -> *mut ffi::mjData {
+        self.raw.as_ptr()
+    }
+
+    /// What the renderer needs to draw this state (`sim::render`).
+    pub fn scene_state(&self) -> SceneState {
+        SceneState {
+            qpos: self.qpos().to_vec(),
+            mocap_pos: self.mocap_pos().to_vec(),
+            mocap_quat: self.slice(Field::MocapQuat).to_vec(),
+        }
+    }
+
+    /// Sets the positions of a [`SceneState`] and recomputes the
+    /// kinematics (`mj_forward`); velocities are zeroed, time is kept.
+    pub fn set_scene_state(&mut self, state: &SceneState) {
+        self.qpos_mut().copy_from_slice(&state.qpos);
+        self.slice_mut(Field::Qvel).fill(0.0);
+        self.mocap_pos_mut().copy_from_slice(&state.mocap_pos);
+        self.mocap_quat_mut().copy_from_slice(&state.mocap_quat);
+        self.forward();
+    }
+
     fn array(&self, field: Field) -> (*mut f64, usize) {
         let m = self.model.m();
         // SAFETY: raw is a live mjData made for `model`.
@@ -492,6 +538,16 @@ impl Data {
         // SAFETY: live model and data made for it.
         unsafe { ffi::mj_forward(self.model.raw.as_ptr(), self.raw.as_ptr()) }
     }
+}
+
+/// The positions that fix what a scene looks like: joint positions and the
+/// mocap bodies' poses. Copied out of a rollout's [`Data`] to be drawn
+/// elsewhere (another thread, another model of the same scene).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneState {
+    pub qpos: Vec<f64>,
+    pub mocap_pos: Vec<f64>,
+    pub mocap_quat: Vec<f64>,
 }
 
 /// MuJoCo's warning kinds that crto checks.
