@@ -79,6 +79,10 @@ pub enum Command {
 pub struct ViewArgs {
     /// The run directory (runs/<name>/<timestamp>-s<seed>).
     pub run_dir: PathBuf,
+    /// No scene panel (it plays the run's recorded episodes, re-simulated;
+    /// `[` `]` choose the iteration).
+    #[arg(long)]
+    pub no_scene: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -88,6 +92,10 @@ pub struct RunArgs {
     /// Progress lines instead of the terminal UI (always so without a terminal).
     #[arg(long)]
     pub headless: bool,
+    /// No scene panel in the terminal UI (it draws the rollout in progress
+    /// with MuJoCo's renderer; `v` hides and shows it).
+    #[arg(long)]
+    pub no_scene: bool,
     /// One JSON object per event on stdout; the last is the summary.
     #[arg(long)]
     pub json: bool,
@@ -286,6 +294,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         command_line: std::env::args_os()
             .map(|a| a.to_string_lossy().into_owned())
             .collect(),
+        scene_tap: None,
     };
     let control = crate::signals::stop_control();
     if let Some(parent) = args.sweep_parent {
@@ -310,7 +319,7 @@ fn run_command(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
         done
     } else if use_ui {
         crate::log::mute_stderr(true);
-        let end = ui::run_live(&wf, &options, control.clone());
+        let end = ui::run_live(&wf, &options, control.clone(), !args.no_scene);
         crate::log::mute_stderr(false);
         let end = end.map_err(|source| match control.stop_signal() {
             // The terminal hung up (SIGHUP) or a signal stopped the run
@@ -375,7 +384,7 @@ fn view_command(args: &ViewArgs) -> Result<(), Error> {
             "crto view needs a terminal (events.jsonl in the run directory holds the events as JSON lines)".into(),
         ));
     }
-    ui::view(&args.run_dir).map_err(|source| Error::Io {
+    ui::view(&args.run_dir, !args.no_scene).map_err(|source| Error::Io {
         action: "view",
         path: args.run_dir.clone(),
         source,
@@ -561,19 +570,17 @@ fn render_command(
     args: &crate::report::video::RenderArgs,
     out: &mut dyn Write,
 ) -> Result<(), Error> {
-    let rendered = crate::report::video::render(args).map_err(|e| match e.exit_code() {
+    let r = crate::report::video::render(args).map_err(|e| match e.exit_code() {
         2 => Error::Usage(e.to_string()),
         _ => Error::Failed(e.to_string()),
     })?;
     crate::say!(
-        "rendered {} ({} frames): re-simulated in {:.2}s, drawn in {:.2}s, encoded in {:.2}s",
-        rendered.label,
-        rendered.frames,
-        rendered.replay_s,
-        rendered.draw_s,
-        rendered.encode_s
+        "rendered {} ({} frames): {}",
+        r.label,
+        r.frames,
+        r.timings()
     );
-    write_stdout(out, &format!("{}\n", rendered.path.display()))
+    write_stdout(out, &format!("{}\n", r.path.display()))
 }
 
 fn compare_command(args: &CompareArgs, out: &mut dyn Write) -> Result<(), Error> {

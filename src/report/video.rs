@@ -126,6 +126,16 @@ pub struct Rendered {
     pub encode_s: f64,
 }
 
+impl Rendered {
+    /// "re-simulated in 0.12s, drawn in 3.63s, encoded in 2.76s".
+    pub fn timings(&self) -> String {
+        format!(
+            "re-simulated in {:.2}s, drawn in {:.2}s, encoded in {:.2}s",
+            self.replay_s, self.draw_s, self.encode_s
+        )
+    }
+}
+
 /// The episode `args` names.
 pub fn episode(args: &RenderArgs) -> Episode {
     match (args.llm, args.iteration) {

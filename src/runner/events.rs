@@ -261,6 +261,10 @@ pub enum RunEventKind {
         run_dir: String,
         /// The row whose checkpoint a resumed run continues after.
         resumed_after: Option<usize>,
+        /// The LLM phase's length in steps, when the method has one and
+        /// runs it (not on a resumption).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        llm_steps: Option<usize>,
     },
     StepTaken {
         phase: Phase,

@@ -12,12 +12,13 @@ use super::events::Phase;
 use super::record::{StepOf, record_rollout, record_step};
 use super::rollout::Rollout;
 use crate::llm::LlmError;
-use crate::sim::Env;
+use crate::sim::{Env, SceneTap};
 
 /// Runs the agent for `steps` steps from a reset with `seed`, recording each
 /// transition in memory and as events. Returns the partial rollout.
 pub fn run_llm_phase(
     env: &mut Env,
+    tap: Option<&SceneTap>,
     seed: u64,
     steps: usize,
     agent: &mut dyn StepAgent,
@@ -31,6 +32,9 @@ pub fn run_llm_phase(
     };
     let mut feedback = vec![env.reset(seed)];
     let mut actions = Vec::with_capacity(steps);
+    if let Some(tap) = tap {
+        tap.show_now(env.data(), 0);
+    }
     for t in 0..steps.min(env.spec().horizon) {
         if control.checkpoint() {
             return Ok(None);
@@ -43,6 +47,9 @@ pub fn run_llm_phase(
             Err(e) => return Err(e),
         };
         let next = env.step(action)?;
+        if let Some(tap) = tap {
+            tap.show_now(env.data(), t + 1);
+        }
         record_step(emitter, of, t, &feedback[t], &action, &next)?;
         feedback.push(next);
         actions.push(action);

@@ -14,7 +14,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::sim::{Action, Env, Feedback, Model, SimError, TaskSpec};
+use crate::sim::{Action, Env, Feedback, Model, SceneTap, SimError, TaskSpec};
 
 /// Dimension of the optimiser's state.
 pub const STATE_DIM: usize = 23;
@@ -103,6 +103,8 @@ pub struct Sampler {
     spec: TaskSpec,
     env_seed: u64,
     pool: rayon::ThreadPool,
+    /// A viewer's tap: the first rollout of each batch offers its states.
+    tap: Option<Arc<SceneTap>>,
 }
 
 impl Sampler {
@@ -125,7 +127,19 @@ impl Sampler {
             spec,
             env_seed,
             pool,
+            tap: None,
         })
+    }
+
+    /// Lets a viewer watch: rollout 0 of each batch (and the LLM phase)
+    /// offers its states to `tap`.
+    pub fn with_tap(mut self, tap: Option<Arc<SceneTap>>) -> Sampler {
+        self.tap = tap;
+        self
+    }
+
+    pub fn tap(&self) -> Option<&SceneTap> {
+        self.tap.as_deref()
     }
 
     pub fn spec(&self) -> &TaskSpec {
@@ -175,13 +189,15 @@ impl Sampler {
             noise_seeds
                 .par_iter()
                 .zip(policies.par_iter())
+                .enumerate()
                 .map_init(
                     || self.env(),
-                    |env, (&seed, &policy)| {
+                    |env, (i, (&seed, &policy))| {
                         if control.checkpoint() {
                             return Ok(None);
                         }
-                        rollout(env, self.env_seed, policy, seed).map(Some)
+                        let tap = if i == 0 { self.tap() } else { None };
+                        rollout_watched(env, self.env_seed, policy, seed, tap).map(Some)
                     },
                 )
                 .collect()
@@ -196,17 +212,34 @@ pub fn rollout(
     policy: &dyn Policy,
     noise_seed: u64,
 ) -> Result<Rollout, SimError> {
+    rollout_watched(env, env_seed, policy, noise_seed, None)
+}
+
+/// [`rollout`], offering each step's state to a viewer's tap.
+fn rollout_watched(
+    env: &mut Env,
+    env_seed: u64,
+    policy: &dyn Policy,
+    noise_seed: u64,
+    tap: Option<&SceneTap>,
+) -> Result<Rollout, SimError> {
     let horizon = env.spec().horizon;
     let mut rng = Pcg64::seed_from_u64(noise_seed);
     let mut feedback = Vec::with_capacity(horizon + 1);
     let mut actions = Vec::with_capacity(horizon);
     feedback.push(env.reset(env_seed));
+    if let Some(tap) = tap {
+        tap.offer(env.data(), 0, horizon);
+    }
     for t in 0..horizon {
         let noise: [f64; ACTION_DIM] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
         let x = state_of(&feedback[t]);
         let action = policy.act(t, &x, &noise).map(|a| a.clamp(-1.0, 1.0));
         feedback.push(env.step(action)?);
         actions.push(action);
+        if let Some(tap) = tap {
+            tap.offer(env.data(), t + 1, horizon);
+        }
     }
     Ok(Rollout { feedback, actions })
 }

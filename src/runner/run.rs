@@ -38,6 +38,8 @@ pub struct RunOptions {
     pub target_success: f64,
     /// The command line that started this process (for `run.json`).
     pub command_line: Vec<String>,
+    /// A viewer's tap on the simulation (the terminal UI's scene panel).
+    pub scene_tap: Option<Arc<crate::sim::SceneTap>>,
 }
 
 /// Runs a validated workflow: plans the method once ([`MethodPlan`]), opens
@@ -59,8 +61,9 @@ pub fn run_workflow(
         None => None,
     };
     let model = Arc::new(Model::from_xml(&wf.task.scene).map_err(RunError::from)?);
-    let sampler =
-        Sampler::new(model, spec.clone(), wf.seed, wf.run.threads).map_err(RunError::from)?;
+    let sampler = Sampler::new(model, spec.clone(), wf.seed, wf.run.threads)
+        .map_err(RunError::from)?
+        .with_tap(options.scene_tap.clone());
 
     // The start and the goal are fixed for the run (one object position).
     let mut env = sampler.env();
@@ -173,6 +176,7 @@ pub fn run_workflow(
         samples: wf.lqr.samples,
         run_dir: run_dir.clone(),
         resumed_after,
+        llm_steps: plan.llm_steps.filter(|_| resumed_after.is_none()),
     };
     let phases = Phases {
         wf,
@@ -260,7 +264,16 @@ impl Phases<'_> {
         };
         if let (Some(steps), Some(mut agent), None) = (plan.llm_steps, agent, self.resumed_after) {
             let mut env = self.sampler.env();
-            let phase = run_llm_phase(&mut env, wf.seed, steps, &mut agent, emitter, self.control)?;
+            let tap = self.sampler.tap();
+            let phase = run_llm_phase(
+                &mut env,
+                tap,
+                wf.seed,
+                steps,
+                &mut agent,
+                emitter,
+                self.control,
+            )?;
             let Some(rollout) = phase else {
                 return Ok(LoopEnd::Interrupted);
             };

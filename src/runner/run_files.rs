@@ -211,6 +211,7 @@ mod tests {
                 samples: 2,
                 run_dir: "d".into(),
                 resumed_after: None,
+                llm_steps: None,
             },
         }
     }

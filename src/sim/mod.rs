@@ -12,6 +12,7 @@ mod ffi;
 mod model;
 #[allow(unsafe_code)]
 pub mod render;
+mod tap;
 mod task;
 mod tasks;
 
@@ -24,6 +25,7 @@ pub use expert::expert_action;
 pub use model::{
     Contact, Data, Model, ObjKind, SceneState, Warning, mujoco_version, mujoco_versions,
 };
+pub use tap::{FILM_FRAMES, Film, SceneTap};
 pub use task::{
     GoalAxis, HAND_HIGH, HAND_LOW, META_WORLD_HAND_QUAT, SAWYER_ARM_JOINTS, TaskKind, TaskSpec,
 };

@@ -466,3 +466,15 @@ fn flip_rows(pixels: &mut [u8], stride: usize) {
         top[r * stride..(r + 1) * stride].swap_with_slice(&mut bottom[..stride]);
     }
 }
+
+/// Lowers the calling thread's scheduling priority to the lowest (nice
+/// 19), so a viewer's rendering yields the cores to the run. Best effort:
+/// an error leaves the priority as it was.
+pub fn lower_this_threads_priority() {
+    // SAFETY: gettid has no preconditions; setpriority on this thread's id
+    // changes only its nice value (Linux applies PRIO_PROCESS to one thread).
+    unsafe {
+        let tid = libc::gettid();
+        let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19);
+    }
+}

@@ -15,6 +15,7 @@ use crossterm::event::Event;
 use ratatui::Terminal;
 use ratatui::backend::Backend;
 
+use super::scene::SceneFeed;
 use super::state::{Action, UiState};
 use crate::runner::{Control, EventSink, RunEvent};
 
@@ -149,11 +150,39 @@ pub fn run_loop<B: Backend>(
     control: Option<&Control>,
     frame: Duration,
 ) -> io::Result<LoopEnd> {
+    run_loop_with_scene(terminal, state, source, input, control, frame, None)
+}
+
+/// [`run_loop`] with a scene panel fed by `scene`.
+pub fn run_loop_with_scene<B: Backend>(
+    terminal: &mut Terminal<B>,
+    state: &mut UiState,
+    source: &mut dyn RunSource,
+    input: &mut dyn InputSource,
+    control: Option<&Control>,
+    frame: Duration,
+    scene: Option<&SceneFeed>,
+) -> io::Result<LoopEnd> {
     let mut frames = 0;
+    if let Some(feed) = scene {
+        state.scene.available = true;
+        state.scene.recorded.clone_from(&feed.recorded);
+    }
     loop {
         let due = Instant::now() + frame;
         state.tick(Instant::now());
         drain(state, source);
+        let size = terminal.size()?;
+        state.screen_width = size.width;
+        if let Some(feed) = scene {
+            state.scene.frame = feed.latest();
+            state.scene.note = feed.note();
+            let area = ratatui::layout::Rect::new(0, 0, size.width, size.height);
+            feed.want(state.scene_area(area).map(UiState::scene_pixels));
+            if let Some(episode) = state.scene.requested.take() {
+                feed.play(episode);
+            }
+        }
         terminal.draw(|f| f.render_widget(&*state, f.area()))?;
         frames += 1;
         // A run a signal stopped (SIGTERM from a scheduler, SIGHUP from a

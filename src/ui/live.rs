@@ -7,7 +7,8 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::mpsc;
 
-use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop};
+use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop_with_scene};
+use super::scene::SceneFeed;
 use super::state::{Mode, UiState};
 use super::tail::Tail;
 use super::terminal::TerminalGuard;
@@ -27,8 +28,22 @@ pub enum LiveEnd {
 
 /// Runs the workflow on a background thread and shows it until the user
 /// leaves (`q` after the end, or `q` mid-run once the stop has landed).
-pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> io::Result<LiveEnd> {
+///
+/// With `scene`, a panel shows the rollout in progress, drawn by MuJoCo's
+/// renderer on a thread of its own.
+pub fn run_live(
+    wf: &Workflow,
+    options: &RunOptions,
+    control: Arc<Control>,
+    scene: bool,
+) -> io::Result<LiveEnd> {
     let (tx, rx) = mpsc::channel();
+    let mut options = options.clone();
+    let feed = scene.then(|| {
+        let tap = Arc::new(crate::sim::SceneTap::new());
+        options.scene_tap = Some(tap.clone());
+        SceneFeed::live(wf, tap)
+    });
     let runner = {
         let (wf, options, control) = (wf.clone(), options.clone(), control.clone());
         std::thread::Builder::new()
@@ -46,13 +61,14 @@ pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> i
             }
         };
         let mut rx = rx;
-        run_loop(
+        run_loop_with_scene(
             guard.terminal(),
             &mut state,
             &mut rx,
             &mut CrosstermInput::new(),
             Some(&control),
             FRAME,
+            feed.as_ref(),
         )
         // The guard drops here: the terminal is restored.
     };
@@ -72,8 +88,9 @@ pub fn run_live(wf: &Workflow, options: &RunOptions, control: Arc<Control>) -> i
 }
 
 /// Shows a run directory: a finished run as it ended, a running one as it
-/// goes (its `events.jsonl` polled).
-pub fn view(run_dir: &Path) -> io::Result<()> {
+/// goes (its `events.jsonl` polled). With `scene`, a panel plays its
+/// recorded episodes, re-simulated (`[` `]` choose the iteration).
+pub fn view(run_dir: &Path, scene: bool) -> io::Result<()> {
     let events = RunFiles::new(run_dir).events_path();
     let mut tail = Tail::open(&events).map_err(|e| {
         io::Error::new(
@@ -86,14 +103,16 @@ pub fn view(run_dir: &Path) -> io::Result<()> {
         )
     })?;
     let mut state = UiState::new(Mode::View, Theme::from_env());
+    let feed = scene.then(|| SceneFeed::replay(run_dir.to_path_buf()));
     let mut guard = TerminalGuard::enter()?;
-    run_loop(
+    run_loop_with_scene(
         guard.terminal(),
         &mut state,
         &mut tail,
         &mut CrosstermInput::new(),
         None,
         FRAME,
+        feed.as_ref(),
     )?;
     Ok(())
 }

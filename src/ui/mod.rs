@@ -9,8 +9,12 @@
 //! terminal, `tail` follows a run directory.
 
 pub mod app;
+mod header;
+mod help;
 pub mod live;
 pub mod render;
+pub mod scene;
+mod scene_panel;
 pub mod state;
 mod table;
 pub mod tail;
@@ -19,6 +23,7 @@ pub mod theme;
 
 pub use app::{
     ChannelSink, CrosstermInput, FRAME, InputSource, LoopEnd, Next, RunSource, run_loop,
+    run_loop_with_scene,
 };
 pub use live::{LiveEnd, run_live, view};
 pub use state::{Action, Focus, LlmExchange, Mode, RunPhase, UiState};
@@ -26,5 +31,7 @@ pub use theme::Theme;
 
 #[cfg(test)]
 mod header_tests;
+#[cfg(test)]
+mod scene_tests;
 #[cfg(test)]
 mod tests;

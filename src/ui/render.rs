@@ -12,9 +12,9 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::Style;
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Axis, Block, Chart, Clear, Dataset, GraphType, Paragraph, Widget};
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Paragraph, Widget};
 
-use super::state::{Focus, LlmExchange, Mode, RunPhase, UiState};
+use super::state::{Focus, LlmExchange, Mode, UiState};
 use super::table::Column;
 use crate::runner::{ParseResult, Phase};
 
@@ -28,6 +28,7 @@ impl Widget for &UiState {
         .areas(area);
         let [charts, lower] =
             Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+        let (charts, scene) = self.split_scene(charts, area.width);
         let [steps, goal, success] = Layout::horizontal([
             Constraint::Percentage(40),
             Constraint::Percentage(30),
@@ -49,6 +50,9 @@ impl Widget for &UiState {
         self.render_table(table, buf);
         self.render_llm(llm, buf);
         self.render_footer(footer, buf);
+        if let Some(scene) = scene {
+            self.render_scene(scene, buf);
+        }
         if self.show_help {
             self.render_help(area, buf);
         }
@@ -59,7 +63,7 @@ pub(super) fn block<'a>(title: impl Into<Line<'a>>, border: Style) -> Block<'a> 
     Block::bordered().title(title).border_style(border)
 }
 
-fn elapsed(s: f64) -> String {
+pub(super) fn elapsed(s: f64) -> String {
     if s < 60.0 {
         format!("{s:.1}s")
     } else {
@@ -69,7 +73,7 @@ fn elapsed(s: f64) -> String {
 }
 
 /// 12345 → "12,345".
-fn thousands(n: u64) -> String {
+pub(super) fn thousands(n: u64) -> String {
     let digits = n.to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {
@@ -137,93 +141,32 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 }
 
 impl UiState {
-    fn phase_label(&self) -> String {
-        match self.phase {
-            RunPhase::Starting => "starting".into(),
-            RunPhase::Llm { step } => format!("LLM phase (step {step})"),
-            // The runner records a batch once it is simulated, then fits.
-            RunPhase::Iteration { iteration }
-                if self.samples > 0 && self.rollouts_done >= self.samples =>
-            {
-                format!(
-                    "iteration {iteration} of {} (fit and optimise)",
-                    self.iterations_planned
-                )
-            }
-            RunPhase::Iteration { iteration } => format!(
-                "iteration {iteration} of {} ({}/{} rollouts)",
-                self.iterations_planned, self.rollouts_done, self.samples
-            ),
-            RunPhase::Evaluation => "evaluating the final controller".into(),
-            RunPhase::Done => "done".into(),
+    /// The charts' row without and with the scene panel (on its right) on
+    /// a screen `width` columns wide.
+    pub fn split_scene(&self, charts: Rect, width: u16) -> (Rect, Option<Rect>) {
+        if !self.scene_visible(width) {
+            return (charts, None);
         }
+        let [main, scene] = Layout::horizontal([
+            Constraint::Min(0),
+            Constraint::Length(Self::scene_width(width)),
+        ])
+        .areas(charts);
+        (main, Some(scene))
     }
 
-    fn render_header(&self, area: Rect, buf: &mut Buffer) {
-        let t = &self.theme;
-        let field = |label: &'static str, value: String, style: Style| {
-            [
-                Span::styled(label, t.label()),
-                Span::raw(" "),
-                Span::styled(value, style),
-                Span::raw("  "),
-            ]
-        };
-        let or_dash = |s: &str| {
-            if s.is_empty() {
-                "-".to_owned()
-            } else {
-                s.to_owned()
-            }
-        };
-        let mut first = Vec::new();
-        first.extend(field("workflow", or_dash(&self.name), t.value()));
-        let method = self.method.map(|m| m.as_str()).unwrap_or_default();
-        first.extend(field("method", or_dash(method), t.value()));
-        first.extend(field("task", or_dash(&self.task), t.value()));
-        first.extend(field(
-            "model",
-            self.model.clone().unwrap_or_else(|| "-".into()),
-            t.value(),
-        ));
-        if let Some(seed) = self.seed {
-            first.extend(field("seed", seed.to_string(), t.value()));
-        }
-        let outcome_style = match self.summary.as_ref().map(|s| s.outcome.label()) {
-            Some("completed") => t.good(),
-            Some("interrupted") => t.warn(),
-            Some(_) => t.bad(),
-            None => t.value(),
-        };
-        let mut outcome = self.outcome_label().to_owned();
-        if let Some(s) = &self.summary
-            && let (Some(any), Some(last)) = (s.final_success_any, s.final_success_last)
-        {
-            outcome.push_str(&format!(" (final success any {any:.2} last {last:.2})"));
-        }
-        let mut second = Vec::new();
-        second.extend([Span::styled(self.phase_label(), t.value()), Span::raw("  ")]);
-        second.extend(field("elapsed", elapsed(self.shown_elapsed_s()), t.value()));
-        second.extend(field("tokens", thousands(self.tokens()), t.value()));
-        second.extend(field("outcome", outcome, outcome_style));
-        let flag = if self.paused {
-            Some(" PAUSED (p resumes) ")
-        } else if self.quit_requested && !self.finished() && self.mode == Mode::Live {
-            Some(" stopping after the rollouts in flight ")
-        } else {
-            None
-        };
-        let title = match self.mode {
-            Mode::Live => " crto run ",
-            Mode::View => " crto view ",
-        };
-        let mut header = block(Span::styled(title, t.title()), t.border(false));
-        if let Some(flag) = flag {
-            header = header.title(Line::from(Span::styled(flag, t.warn())).right_aligned());
-        }
-        Paragraph::new(vec![Line::from(first), Line::from(second)])
-            .block(header)
-            .render(area, buf);
+    /// The scene panel's area on a screen of `area` (the frame loop asks,
+    /// to tell the feed its size).
+    pub fn scene_area(&self, area: Rect) -> Option<Rect> {
+        let [_, body, _] = Layout::vertical([
+            Constraint::Length(4),
+            Constraint::Min(8),
+            Constraint::Length(1),
+        ])
+        .areas(area);
+        let [charts, _] =
+            Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+        self.split_scene(charts, area.width).1
     }
 
     fn render_steps(&self, area: Rect, buf: &mut Buffer) {
@@ -377,7 +320,15 @@ impl UiState {
         );
     }
 
-    fn exchange_lines(&self, index: usize, x: &LlmExchange, width: usize) -> Vec<Line<'static>> {
+    /// An exchange's lines: its head, the message sent, the reply. Past
+    /// `max` lines the message is cut (marked `…`) so the reply shows.
+    fn exchange_lines(
+        &self,
+        index: usize,
+        x: &LlmExchange,
+        width: usize,
+        max: usize,
+    ) -> Vec<Line<'static>> {
         let t = &self.theme;
         let parse = x.parse.label();
         let style = match x.parse {
@@ -415,19 +366,29 @@ impl UiState {
             ]
         };
         let body = width.saturating_sub(6).max(1);
-        // The reply first: a long exchange shows its top.
-        for (label, text, style) in [
-            ("reply ", &x.reply, t.value()),
-            ("sent  ", &x.sent, Style::new()),
-        ] {
-            for (k, chunk) in wrap(text, body).into_iter().enumerate() {
-                let prefix = if k == 0 { label } else { "      " };
-                lines.push(Line::from(vec![
-                    Span::styled(prefix, t.label()),
-                    Span::styled(chunk, style),
-                ]));
-            }
+        // The message sent, then the reply it got.
+        let block_of = |label: &'static str, text: &str, style: Style| -> Vec<Line<'static>> {
+            wrap(text, body)
+                .into_iter()
+                .enumerate()
+                .map(|(k, chunk)| {
+                    let prefix = if k == 0 { label } else { "      " };
+                    Line::from(vec![
+                        Span::styled(prefix, t.label()),
+                        Span::styled(chunk, style),
+                    ])
+                })
+                .collect()
+        };
+        let mut sent = block_of("sent  ", &x.sent, Style::new());
+        let reply = block_of("reply ", &x.reply, t.value());
+        let room = max.saturating_sub(lines.len() + reply.len()).max(2);
+        if sent.len() > room {
+            sent.truncate(room - 1);
+            sent.push(Line::from(Span::styled("      …", t.label())));
         }
+        lines.extend(sent);
+        lines.extend(reply);
         lines
     }
 
@@ -464,13 +425,14 @@ impl UiState {
             .llm_selected
             .unwrap_or(self.exchanges.len() - 1)
             .min(self.exchanges.len() - 1);
-        let mut lines: Vec<Line> = self.exchange_lines(selected, &self.exchanges[selected], width);
+        let mut lines: Vec<Line> =
+            self.exchange_lines(selected, &self.exchanges[selected], width, height);
         lines.truncate(height);
         for i in (0..selected).rev() {
             if lines.len() >= height {
                 break;
             }
-            let mut earlier = self.exchange_lines(i, &self.exchanges[i], width);
+            let mut earlier = self.exchange_lines(i, &self.exchanges[i], width, usize::MAX);
             let room = height - lines.len();
             if earlier.len() > room {
                 earlier.drain(..earlier.len() - room);
@@ -497,6 +459,10 @@ impl UiState {
                 " pause  "
             }));
         }
+        if self.scene.available {
+            spans.push(Span::styled("v", t.key()));
+            spans.push(Span::raw(" scene  "));
+        }
         for (key, what) in [
             ("Tab", " focus  "),
             ("↑↓ PgUp PgDn", " scroll  "),
@@ -513,44 +479,6 @@ impl UiState {
             spans.push(Span::styled(events, t.label()));
         }
         Line::from(spans).render(area, buf);
-    }
-
-    fn render_help(&self, area: Rect, buf: &mut Buffer) {
-        let t = &self.theme;
-        let keys: [(&str, &str); 8] = [
-            (
-                "q, Ctrl-C",
-                "stop the run after the rollouts in flight, then quit",
-            ),
-            ("", "(after the end: quit; a second Ctrl-C: leave now)"),
-            ("p, Space", "pause / resume the run"),
-            ("Tab", "move the focus: iterations, LLM exchanges"),
-            ("Up Down", "scroll the focused panel"),
-            ("PgUp PgDn", "scroll a page"),
-            ("Home End", "the first row / follow the latest"),
-            ("?", "this help (any key closes it)"),
-        ];
-        let lines: Vec<Line> = keys
-            .iter()
-            .map(|(k, what)| {
-                Line::from(vec![
-                    Span::styled(format!(" {k:<10} "), t.key()),
-                    Span::raw(*what),
-                ])
-            })
-            .collect();
-        let width = area.width.min(72);
-        let height = (lines.len() as u16 + 2).min(area.height);
-        let popup = Rect {
-            x: area.x + (area.width - width) / 2,
-            y: area.y + (area.height - height) / 2,
-            width,
-            height,
-        };
-        Clear.render(popup, buf);
-        Paragraph::new(lines)
-            .block(block(Span::styled(" Keys ", t.title()), t.border(true)))
-            .render(popup, buf);
     }
 }
 

@@ -10,6 +10,8 @@ use std::time::Instant;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
+use super::header::Timing;
+use super::scene_panel::{SCENE_MIN_WIDTH, ScenePanel};
 use super::theme::Theme;
 use crate::llm::Provider;
 use crate::runner::{IterationMetrics, ParseResult, Phase, RunEvent, RunEventKind, RunSummary};
@@ -130,8 +132,12 @@ pub struct UiState {
     /// The loop's clock at the last frame ([`UiState::tick`]), and at the
     /// last event: between events (a long LLM call) the shown elapsed time
     /// goes on from the last event's.
-    now: Option<Instant>,
-    last_event_at: Option<Instant>,
+    pub(super) now: Option<Instant>,
+    pub(super) last_event_at: Option<Instant>,
+    pub timing: Timing,
+    pub scene: ScenePanel,
+    /// The screen's width at the last frame (for `v`).
+    pub screen_width: u16,
 }
 
 impl UiState {
@@ -170,7 +176,15 @@ impl UiState {
             llm_selected: None,
             show_help: false,
             source_closed: false,
+            timing: Timing::default(),
+            scene: ScenePanel::default(),
+            screen_width: 0,
         }
+    }
+
+    /// Whether the scene panel is drawn on a screen `width` columns wide.
+    pub fn scene_visible(&self, width: u16) -> bool {
+        self.scene.available && self.scene.shown.unwrap_or(width >= SCENE_MIN_WIDTH)
     }
 
     pub fn finished(&self) -> bool {
@@ -237,6 +251,7 @@ impl UiState {
                 samples,
                 run_dir,
                 resumed_after,
+                llm_steps,
             } => {
                 self.name.clone_from(name);
                 self.method = Some(*method);
@@ -253,6 +268,11 @@ impl UiState {
                 self.iterations_planned = *iterations;
                 self.samples = *samples;
                 self.run_dir.clone_from(run_dir);
+                self.timing = Timing {
+                    llm_steps: *llm_steps,
+                    started_s: Some(event.elapsed_s),
+                    ..Timing::default()
+                };
                 if let Some(k) = resumed_after {
                     // A resumed run continues at the row after k.
                     self.phase = RunPhase::Iteration { iteration: k + 1 };
@@ -269,6 +289,9 @@ impl UiState {
                 ..
             } => {
                 self.obstacles |= clearance.is_some();
+                if *phase == Phase::Llm {
+                    self.timing.llm_last = Some((*step, event.elapsed_s));
+                }
                 self.phase = match (phase, iteration) {
                     (Phase::Llm, _) => RunPhase::Llm { step: *step },
                     // The last row is the final controller's evaluation.
@@ -298,6 +321,7 @@ impl UiState {
                 self.rollouts_done += 1;
             }
             RunEventKind::IterationFinished(m) => {
+                self.timing.rows_s.push(event.elapsed_s);
                 self.iterations.retain(|old| old.iteration != m.iteration);
                 self.iterations.push(m.clone());
             }
@@ -373,6 +397,16 @@ impl UiState {
             }
             KeyCode::Char('?') => {
                 self.show_help = true;
+                Action::None
+            }
+            KeyCode::Char('v') if self.scene.available => {
+                self.scene.shown = Some(!self.scene_visible(self.screen_width));
+                Action::None
+            }
+            KeyCode::Char(']') | KeyCode::Char('[') | KeyCode::Char('r') | KeyCode::Char('l')
+                if self.scene.recorded.is_some() =>
+            {
+                self.choose_episode(key.code);
                 Action::None
             }
             KeyCode::Tab | KeyCode::BackTab => {

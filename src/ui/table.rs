@@ -100,8 +100,18 @@ impl UiState {
         }
         let visible = inner.height.saturating_sub(1) as usize;
         let len = self.iterations.len();
-        let end = self.table_selected.map_or(len, |i| i + 1).min(len);
-        let start = end.saturating_sub(visible);
+        // Following the latest: the last rows. A selection: a full window
+        // that holds it, the selection at its bottom when it can be (Home
+        // shows the first rows, not the first row alone).
+        let (start, end) = match self.table_selected {
+            None => (len.saturating_sub(visible), len),
+            Some(i) => {
+                let start = i
+                    .min(len.saturating_sub(1))
+                    .saturating_sub(visible.saturating_sub(1));
+                (start, (start + visible).min(len))
+            }
+        };
         let rows = self.iterations[start..end]
             .iter()
             .enumerate()

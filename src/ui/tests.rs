@@ -44,6 +44,7 @@ pub(super) fn started(method: &str) -> RunEvent {
             samples: 5,
             run_dir: RUN_DIR.into(),
             resumed_after: None,
+            llm_steps: llm.then_some(20),
         },
     )
 }
@@ -135,6 +136,10 @@ fn iterations(k: usize) -> Vec<RunEvent> {
     events
 }
 
+pub(super) fn finished_summary() -> RunSummary {
+    summary(RunOutcome::Completed, 10)
+}
+
 fn summary(outcome: RunOutcome, completed: usize) -> RunSummary {
     RunSummary {
         name: "button-press-lgc".into(),
@@ -191,13 +196,13 @@ fn lgc_state(events: &[RunEvent]) -> UiState {
     state_of(Mode::Live, events)
 }
 
-fn draw(state: &UiState, width: u16, height: u16) -> Terminal<TestBackend> {
+pub(super) fn draw(state: &UiState, width: u16, height: u16) -> Terminal<TestBackend> {
     let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();
     terminal.draw(|f| f.render_widget(state, f.area())).unwrap();
     terminal
 }
 
-fn key(code: KeyCode) -> KeyEvent {
+pub(super) fn key(code: KeyCode) -> KeyEvent {
     KeyEvent::new(code, KeyModifiers::NONE)
 }
 
@@ -205,7 +210,7 @@ fn ctrl_c() -> KeyEvent {
     KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)
 }
 
-fn mid_lqr() -> Vec<RunEvent> {
+pub(super) fn mid_lqr() -> Vec<RunEvent> {
     let mut events = vec![started("lgc")];
     events.extend(iterations(4));
     for s in 1..=120 {
@@ -230,7 +235,7 @@ fn finished() -> Vec<RunEvent> {
     events
 }
 
-fn mid_llm() -> UiState {
+pub(super) fn mid_llm() -> UiState {
     let mut events = vec![started("crto")];
     events.push(replied(1, 1, ParseResult::Ok, "[0.20, 0.45, -0.10, 0.00]"));
     for s in 1..=1 {
