@@ -331,3 +331,34 @@ fn bad_render_requests_are_clear_usage_errors() {
         assert!(stderr.contains(says), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn crto_plot_video_films_the_final_rollout_beside_compressed_figures() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = short_crto_run(out.path());
+    let printed = common::assert_ok(common::crto().arg("plot").arg(&dir).arg("--video"));
+    let printed = String::from_utf8_lossy(&printed.stdout);
+    let gif = dir.join("plots/final.gif");
+    assert!(printed.contains(&gif.display().to_string()), "{printed}");
+    let decoder = gif::DecodeOptions::new()
+        .read_info(std::fs::File::open(&gif).unwrap())
+        .unwrap();
+    assert_eq!((decoder.width(), decoder.height()), (480, 360));
+    // The figures are compressed for real: flat colours, a few tens of KB.
+    for figure in ["steps.png", "iterations.png"] {
+        let size = std::fs::metadata(dir.join("plots").join(figure))
+            .unwrap()
+            .len();
+        assert!(size < 200_000, "{figure} is {size} bytes");
+    }
+    // Several runs have no one final rollout.
+    let several = common::crto()
+        .arg("plot")
+        .arg(&dir)
+        .arg(&dir)
+        .arg("--video")
+        .output()
+        .unwrap();
+    assert_eq!(several.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&several.stderr).contains("--video takes one run directory"));
+}

@@ -161,9 +161,18 @@ impl Figure {
             move |message: String| ReportError::Draw { path, message }
         };
         {
-            let root = BitMapBackend::new(&png, size).into_drawing_area();
-            self.draw(&root).map_err(draw_err(&png))?;
-            root.present().map_err(|e| draw_err(&png)(e.to_string()))?;
+            // Drawn into memory, then encoded with the best compression
+            // (flat-coloured plots shrink about tenfold against the fast
+            // default).
+            let mut pixels = vec![0u8; 3 * size.0 as usize * size.1 as usize];
+            {
+                let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+                self.draw(&root).map_err(draw_err(&png))?;
+                root.present().map_err(|e| draw_err(&png)(e.to_string()))?;
+            }
+            let file = std::fs::File::create(&png).map_err(|e| draw_err(&png)(e.to_string()))?;
+            super::video::encode_png(std::io::BufWriter::new(file), size.0, size.1, &pixels)
+                .map_err(|e| draw_err(&png)(e.to_string()))?;
         }
         {
             let root = SVGBackend::new(&svg, size).into_drawing_area();

@@ -43,9 +43,32 @@ pub struct RenderArgs {
     /// Default: RUN_DIR/render/<episode>.gif.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Draw every Nth step of a GIF or MP4 (the reset and the last step are
+    /// always drawn): a shorter, smaller film.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub every: u32,
     /// How many frames a PNG contact sheet shows.
     #[arg(long, value_name = "N", default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub frames: u32,
+}
+
+impl RenderArgs {
+    /// The final controller's first rollout of `run_dir` as `dir/final.gif`,
+    /// with the defaults.
+    pub fn final_of(run_dir: &Path, dir: &Path) -> RenderArgs {
+        RenderArgs {
+            run_dir: run_dir.to_path_buf(),
+            iteration: None,
+            rollout: 0,
+            llm: false,
+            camera: None,
+            size: (480, 360),
+            fps: 25,
+            out: Some(dir.join("final.gif")),
+            every: 2,
+            frames: 12,
+        }
+    }
 }
 
 fn parse_size(text: &str) -> Result<(u32, u32), String> {
@@ -180,7 +203,7 @@ pub fn render(args: &RenderArgs) -> Result<Rendered, VideoError> {
     let mut renderer = Renderer::new(&replay.scene, width, height, &camera)?;
     let chosen: Vec<&Frame> = match format {
         Format::ContactSheet => evenly_spaced(&replay.frames, args.frames as usize),
-        _ => replay.frames.iter().collect(),
+        _ => every_nth(&replay.frames, args.every as usize),
     };
     let images: Vec<Image> = chosen
         .iter()
@@ -239,6 +262,17 @@ pub fn overlay(frame: &Frame) -> (String, String) {
         if f.success { "yes" } else { "no" }
     );
     (left, right)
+}
+
+/// Every `n`th item, and the last.
+fn every_nth<T>(items: &[T], n: usize) -> Vec<&T> {
+    let mut chosen: Vec<&T> = items.iter().step_by(n.max(1)).collect();
+    if (items.len() - 1) % n.max(1) != 0
+        && let Some(last) = items.last()
+    {
+        chosen.push(last);
+    }
+    chosen
 }
 
 /// `n` frames evenly spaced from the first to the last.
