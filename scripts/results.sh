@@ -8,7 +8,8 @@
 # - Fig. 5: the prior-ratio sweep, and the LLM's transitions pinned in the
 #   prior (lqr.llm_prior_weight);
 # - Fig. 3: LCCT on button-press for 20 steps, the three providers;
-# - Table I: panda-shelf, LGC and CRTO with the two stand-ins.
+# - Table I: panda-shelf, LGC and CRTO with the two stand-ins;
+# - the README's films of CRTO's final controller (docs/media/).
 # The runs go to runs/results/ (RESULTS_RUNS to change it); a second start
 # skips the runs already completed. On 2 cores: about 25 minutes without
 # the LLM, plus about 40 for CRTO's 600 local LLM calls.
@@ -41,6 +42,14 @@ done
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 
 "$crto" compare "$runs/fig4" "$runs/fig4-providers" "$runs/fig4-control" --out "$out/fig4"
+# The README's films: CRTO's final controller on each task (evaluation
+# seed 101, the local LLM), re-simulated from its fig4 run and drawn by
+# MuJoCo's renderer.
+mkdir -p docs/media
+for task in button-press drawer-close window-close; do
+  dir=$(find "$runs/fig4/$task-crto" -mindepth 3 -maxdepth 3 -type d -name '*-s101' | sort | tail -1)
+  "$crto" render "$dir" --size 320x240 --every 4 --fps 12 --out "docs/media/$task-crto.gif"
+done
 # Fig. 5 beside LGC alone on the same seeds (fig4's button-press runs).
 "$crto" compare "$runs/fig5" "$runs/fig5-weight" "$runs/fig4/button-press-lgc" \
     --by lqr.prior_ratio --by lqr.llm_prior_weight --out "$out/fig5"

@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+#[path = "common/server.rs"]
+mod server;
+
 const WAIT: Duration = Duration::from_secs(60);
 
 /// A tmux server of its own; dropping it kills the server and its session.
@@ -299,4 +302,48 @@ fn a_closed_terminal_stops_the_run_cleanly_and_leaves_no_process() {
     assert_eq!(last_event_type(&dir), "run_finished");
     let log = std::fs::read_to_string(dir.join("crto.log")).unwrap();
     assert!(log.contains("SIGHUP: stopping"), "{log}");
+}
+
+/// The "LLM call 3.2s" field of the header, in tenths of a second.
+fn llm_call_tenths(screen: &str) -> Option<u64> {
+    let at = screen.find("LLM call ")? + "LLM call ".len();
+    let text: String = screen[at..]
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || *c == '.')
+        .collect();
+    let seconds: f64 = text.parse().ok()?;
+    Some((seconds * 10.0).round() as u64)
+}
+
+#[test]
+fn the_header_ticks_while_a_slow_llm_request_is_in_flight() {
+    // A local server that takes 6 s to answer each request.
+    let mut slow = server::ok("[0.10, 0.20, 0.00, 0.00]");
+    slow.delay = Duration::from_secs(6);
+    let llm = server::Server::start(vec![slow]);
+    let out = tempfile::tempdir().unwrap();
+    let command = format!(
+        "cd '{}' && '{}' run workflows/button-press-crto.toml --set 'llm.base_url=\"{}\"' \
+         --set llm.steps=1 --set lqr.iterations=1 --set task.horizon=30 --out '{}'; \
+         echo EXIT=$? > '{}/exit'; sleep 120",
+        root().display(),
+        env!("CARGO_BIN_EXE_crto"),
+        llm.base_url(),
+        out.path().display(),
+        out.path().display(),
+    );
+    let tmux = Tmux::start("slow-llm", &command);
+    let first = tmux.wait_for("the running LLM call's time", |s| {
+        llm_call_tenths(s).is_some()
+    });
+    let a = llm_call_tenths(&first).unwrap();
+    let later = tmux.wait_for("the call's time to move on", |s| {
+        llm_call_tenths(s).is_some_and(|b| b >= a + 10)
+    });
+    assert!(later.contains("elapsed"), "{later}");
+    assert_eq!(llm.requests().len(), 1, "still the first request");
+    tmux.wait_for("the LLM phase to end", |s| !s.contains("LLM call"));
+    tmux.tmux(&["send-keys", "-t", "crto", "q"]);
+    let exit = wait_for_exit(out.path(), &tmux);
+    assert!(exit == "EXIT=0" || exit == "EXIT=130", "{exit}");
 }

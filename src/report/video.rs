@@ -199,37 +199,38 @@ pub fn render(args: &RenderArgs) -> Result<Rendered, VideoError> {
 
     let started = Instant::now();
     let camera = camera(&replay, args.camera.as_deref())?;
-    let (width, height) = args.size;
-    let mut renderer = Renderer::new(&replay.scene, width, height, &camera)?;
+    let size = args.size;
+    let mut renderer = Renderer::new(&replay.scene, size.0, size.1, &camera)?;
     let chosen: Vec<&Frame> = match format {
         Format::ContactSheet => evenly_spaced(&replay.frames, args.frames as usize),
         _ => every_nth(&replay.frames, args.every as usize),
     };
-    let images: Vec<Image> = chosen
-        .iter()
-        .map(|frame| {
-            let (left, right) = overlay(frame);
-            renderer.render(&frame.state, Some((&left, &right)), Some(&replay.label))
-        })
-        .collect();
-    let draw_s = started.elapsed().as_secs_f64();
-
-    let started = Instant::now();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(write_err(&path))?;
     }
+    // Frames are drawn as the encoder takes them: a film's memory is one
+    // frame, whatever its length.
+    let draw_s = std::cell::Cell::new(0.0);
+    let images = chosen.iter().map(|frame| {
+        let at = Instant::now();
+        let (left, right) = overlay(frame);
+        let image = renderer.render(&frame.state, Some((&left, &right)), Some(&replay.label));
+        draw_s.set(draw_s.get() + at.elapsed().as_secs_f64());
+        image
+    });
     match format {
-        Format::Gif => write_gif(&path, &images, args.fps)?,
-        Format::Mp4 => write_mp4(&path, &images, args.fps)?,
-        Format::ContactSheet => write_png(&path, &contact_sheet(&images))?,
+        Format::Gif => write_gif(&path, size, images, args.fps)?,
+        Format::Mp4 => write_mp4(&path, size, images, args.fps)?,
+        Format::ContactSheet => write_png(&path, &contact_sheet(&images.collect::<Vec<_>>()))?,
     }
+    let total_s = started.elapsed().as_secs_f64();
     Ok(Rendered {
         path,
         label: replay.label,
-        frames: images.len(),
+        frames: chosen.len(),
         replay_s,
-        draw_s,
-        encode_s: started.elapsed().as_secs_f64(),
+        draw_s: draw_s.get(),
+        encode_s: total_s - draw_s.get(),
     })
 }
 
@@ -316,13 +317,18 @@ fn write_err(path: &Path) -> impl Fn(std::io::Error) -> VideoError + '_ {
     }
 }
 
-fn write_gif(path: &Path, images: &[Image], fps: u32) -> Result<(), VideoError> {
+fn write_gif(
+    path: &Path,
+    (w, h): (u32, u32),
+    images: impl Iterator<Item = Image>,
+    fps: u32,
+) -> Result<(), VideoError> {
     let fail = |message: String| VideoError::Write {
         path: path.to_path_buf(),
         message,
     };
     let file = std::fs::File::create(path).map_err(write_err(path))?;
-    let (w, h) = (images[0].width as u16, images[0].height as u16);
+    let (w, h) = (w as u16, h as u16);
     let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[])
         .map_err(|e| fail(e.to_string()))?;
     encoder
@@ -341,8 +347,12 @@ fn write_gif(path: &Path, images: &[Image], fps: u32) -> Result<(), VideoError> 
     Ok(())
 }
 
-fn write_mp4(path: &Path, images: &[Image], fps: u32) -> Result<(), VideoError> {
-    let (w, h) = (images[0].width, images[0].height);
+fn write_mp4(
+    path: &Path,
+    (w, h): (u32, u32),
+    mut images: impl Iterator<Item = Image>,
+    fps: u32,
+) -> Result<(), VideoError> {
     let ffmpeg = which("ffmpeg").ok_or_else(|| VideoError::NoFfmpeg {
         path: path.to_path_buf(),
     })?;
@@ -371,9 +381,7 @@ fn write_mp4(path: &Path, images: &[Image], fps: u32) -> Result<(), VideoError> 
         .spawn()
         .map_err(write_err(path))?;
     let mut stdin = child.stdin.take().expect("stdin was piped");
-    let fed = images
-        .iter()
-        .try_for_each(|image| stdin.write_all(&image.rgb));
+    let fed = images.try_for_each(|image| stdin.write_all(&image.rgb));
     drop(stdin);
     let output = child.wait_with_output().map_err(write_err(path))?;
     if !output.status.success() || fed.is_err() {

@@ -90,6 +90,9 @@ pub struct Replay {
     pub scene: PathBuf,
     /// e.g. "iteration 10, rollout 0 (final controller)".
     pub label: String,
+    /// The LQR row (none for the LLM phase) and the rollout.
+    pub iteration: Option<usize>,
+    pub rollout: usize,
     /// The reset, then one per step.
     pub frames: Vec<Frame>,
 }
@@ -259,6 +262,8 @@ pub fn replay(files: &RunFiles, episode: Episode) -> Result<Replay, ReplayError>
         spec,
         scene: wf.task.scene.clone(),
         label,
+        iteration,
+        rollout,
         frames,
     })
 }

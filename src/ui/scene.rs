@@ -140,7 +140,11 @@ impl SceneFeed {
                                 }
                             }
                             set(&shared.note, None);
-                            playing = Some((r.label, r.frames));
+                            let label = match r.iteration {
+                                Some(k) => format!("iter {k} r{}", r.rollout),
+                                None => "LLM".to_owned(),
+                            };
+                            playing = Some((label, r.frames));
                             at = 0;
                         }
                         Err(e) => set(&shared.note, Some(e.to_string())),
