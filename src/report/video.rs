@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::runner::RunFiles;
 use crate::runner::replay::{self, Episode, Frame, Replay, ReplayError};
 use crate::sim::render::{Camera, Image, RenderError, Renderer};
@@ -336,13 +338,26 @@ fn write_gif(
         .map_err(|e| fail(e.to_string()))?;
     // GIF delays are in hundredths of a second.
     let delay = (100.0 / f64::from(fps)).round().max(1.0) as u16;
-    for image in images {
-        // Speed 10: NeuQuant's quality/speed trade-off that gif recommends.
-        let mut frame = gif::Frame::from_rgb_speed(w, h, &image.rgb, 10);
-        frame.delay = delay;
-        encoder
-            .write_frame(&frame)
-            .map_err(|e| fail(e.to_string()))?;
+    // Colour quantisation dominates; frames are quantised in parallel, a
+    // few at a time (so memory stays a few frames).
+    let chunk = 4 * rayon::current_num_threads();
+    let mut images = images.peekable();
+    while images.peek().is_some() {
+        let batch: Vec<Image> = images.by_ref().take(chunk).collect();
+        let frames: Vec<gif::Frame> = batch
+            .par_iter()
+            .map(|image| {
+                // Speed 10: NeuQuant's quality/speed trade-off that gif recommends.
+                let mut frame = gif::Frame::from_rgb_speed(w, h, &image.rgb, 10);
+                frame.delay = delay;
+                frame
+            })
+            .collect();
+        for frame in &frames {
+            encoder
+                .write_frame(frame)
+                .map_err(|e| fail(e.to_string()))?;
+        }
     }
     Ok(())
 }
