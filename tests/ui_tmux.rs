@@ -306,7 +306,12 @@ fn a_closed_terminal_stops_the_run_cleanly_and_leaves_no_process() {
 
 /// The "LLM call 3.2s" field of the header, in tenths of a second.
 fn llm_call_tenths(screen: &str) -> Option<u64> {
-    let at = screen.find("LLM call ")? + "LLM call ".len();
+    field_tenths(screen, "LLM call ")
+}
+
+/// A header field such as "elapsed 3.2s", in tenths of a second.
+fn field_tenths(screen: &str, label: &str) -> Option<u64> {
+    let at = screen.find(label)? + label.len();
     let text: String = screen[at..]
         .chars()
         .take_while(|c| c.is_ascii_digit() || *c == '.')
@@ -337,10 +342,15 @@ fn the_header_ticks_while_a_slow_llm_request_is_in_flight() {
         llm_call_tenths(s).is_some()
     });
     let a = llm_call_tenths(&first).unwrap();
+    let elapsed = field_tenths(&first, "elapsed ").expect("the header shows the elapsed time");
     let later = tmux.wait_for("the call's time to move on", |s| {
         llm_call_tenths(s).is_some_and(|b| b >= a + 10)
     });
-    assert!(later.contains("elapsed"), "{later}");
+    let elapsed_later = field_tenths(&later, "elapsed ").unwrap();
+    assert!(
+        elapsed_later >= elapsed + 10,
+        "{elapsed} then {elapsed_later}:\n{later}"
+    );
     assert_eq!(llm.requests().len(), 1, "still the first request");
     tmux.wait_for("the LLM phase to end", |s| !s.contains("LLM call"));
     tmux.tmux(&["send-keys", "-t", "crto", "q"]);
