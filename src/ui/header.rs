@@ -86,9 +86,9 @@ impl UiState {
         known.then_some(((left - since).max(0.0), complete))
     }
 
-    /// The spinner and, while the run waits on something (an LLM request,
-    /// a fit), for how long.
-    fn activity(&self) -> Option<String> {
+    /// The spinner while a live run goes on and, while it waits on an LLM
+    /// request, the request's running time ("LLM call 3.5s").
+    fn activity(&self) -> Option<(&'static str, Option<String>)> {
         let waiting = self.waiting_s()?;
         if self.paused || matches!(self.phase, RunPhase::Done) {
             return None;
@@ -96,11 +96,8 @@ impl UiState {
         let spin = SPINNER[(self.shown_elapsed_s() * 10.0) as usize % SPINNER.len()];
         let llm = matches!(self.phase, RunPhase::Llm { .. })
             || (matches!(self.phase, RunPhase::Starting) && self.timing.llm_steps.is_some());
-        Some(if llm && waiting >= 0.5 {
-            format!("{spin} LLM call {}", elapsed(waiting))
-        } else {
-            spin.to_owned()
-        })
+        let call = (llm && waiting >= 0.5).then(|| format!("LLM call {}", elapsed(waiting)));
+        Some((spin, call))
     }
 
     fn eta_label(&self) -> Option<String> {
@@ -177,10 +174,14 @@ impl UiState {
             outcome.push_str(&format!(" (final success any {any:.2} last {last:.2})"));
         }
         let mut second = Vec::new();
-        if let Some(activity) = self.activity() {
-            second.extend([Span::styled(activity, t.key()), Span::raw(" ")]);
+        let activity = self.activity();
+        if let Some((spin, _)) = &activity {
+            second.extend([Span::styled(*spin, t.key()), Span::raw(" ")]);
         }
         second.extend([Span::styled(self.phase_label(), t.value()), Span::raw("  ")]);
+        if let Some((_, Some(call))) = activity {
+            second.extend([Span::styled(call, t.key()), Span::raw("  ")]);
+        }
         second.extend(field("elapsed", elapsed(self.shown_elapsed_s()), t.value()));
         if let Some(eta) = self.eta_label() {
             // "left", not "eta": the table's eta is the KL multiplier.

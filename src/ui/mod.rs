@@ -4,9 +4,12 @@
 //! It only consumes the run's events: the runner runs on its own thread and
 //! writes `events.jsonl` before the UI sees anything, so a slow terminal
 //! neither slows the run nor loses an event. It knows nothing of the
-//! simulator or the optimiser. `state` is the model (`apply`, `on_key`),
-//! `render` draws it, `app` is the frame loop, `terminal` owns the real
-//! terminal, `tail` follows a run directory.
+//! optimiser, and of the simulator only through `scene`: the scene panel's
+//! feed, a thread that draws MuJoCo's picture of the run (from the run's
+//! tap, or re-simulated from a run directory) and hands the UI images.
+//! `state` is the model (`apply`, `on_key`), `render` draws it (with
+//! `header`, `table`, `scene_panel` and `help`), `app` is the frame loop,
+//! `terminal` owns the real terminal, `tail` follows a run directory.
 
 pub mod app;
 mod header;

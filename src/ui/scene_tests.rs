@@ -217,3 +217,19 @@ fn the_viewer_keys_walk_the_recorded_episodes() {
     );
     assert_eq!(press('l'), Some(Episode::Llm));
 }
+
+#[test]
+fn the_final_controllers_row_shows_dashes_where_it_has_no_update() {
+    let mut events = vec![started("lgc")];
+    let mut last = super::tests::metrics(3);
+    (last.eta, last.kl, last.kl_target, last.step_mult) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+    events.push(ev(1.0, RunEventKind::IterationFinished(last)));
+    let state = state_of(Mode::Live, &events);
+    let terminal = draw(&state, 120, 36);
+    let buf = terminal.backend().buffer();
+    let screen: String = (0..36)
+        .flat_map(|y| (0..120).map(move |x| (x, y)))
+        .map(|p| buf[p].symbol().to_owned())
+        .collect();
+    assert!(!screen.contains("NaN"), "no NaN in the table:\n{screen}");
+}

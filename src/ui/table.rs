@@ -219,6 +219,10 @@ impl Column {
             Column::Collided => format!("{:>5.2}", m.collision_rate),
             Column::GoalDist => format!("{:>7.4}", m.goal_dist_last),
             Column::GoalDistMin => format!("{:>7.4}", m.goal_dist_min),
+            // The last row (the final controller) has no update: a dash.
+            Column::Eta if m.eta.is_nan() => format!("{:>6}", "-"),
+            Column::Kl if m.kl.is_nan() => format!("{:>9}", "-"),
+            Column::Step if m.step_mult.is_nan() => format!("{:>4}", "-"),
             Column::Eta => format!("{:>6.1e}", m.eta),
             Column::Kl => format!("{:>9}", format!("{:.1}/{:.1}", m.kl, m.kl_target)),
             Column::Step => fit(m.step_mult, 2, 4),

@@ -96,7 +96,7 @@ fn rollout_done(iteration: Option<usize>, rollout: usize, t: f64) -> RunEvent {
     )
 }
 
-fn metrics(i: usize) -> IterationMetrics {
+pub(super) fn metrics(i: usize) -> IterationMetrics {
     IterationMetrics {
         iteration: i,
         success_any: (0.2 * i as f64).min(1.0),
