@@ -18,16 +18,23 @@ use super::state::{Focus, LlmExchange, Mode, UiState};
 use super::table::Column;
 use crate::runner::{ParseResult, Phase};
 
+/// The screen's rows: the header, the charts' row, the lower row (table
+/// and LLM exchanges), the footer.
+fn rows(area: Rect) -> [Rect; 4] {
+    let [header, body, footer] = Layout::vertical([
+        Constraint::Length(4),
+        Constraint::Min(8),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+    let [charts, lower] =
+        Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+    [header, charts, lower, footer]
+}
+
 impl Widget for &UiState {
     fn render(self, area: Rect, buf: &mut Buffer) {
-        let [header, body, footer] = Layout::vertical([
-            Constraint::Length(4),
-            Constraint::Min(8),
-            Constraint::Length(1),
-        ])
-        .areas(area);
-        let [charts, lower] =
-            Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+        let [header, charts, lower, footer] = rows(area);
         let (charts, scene) = self.split_scene(charts, area.width);
         let [steps, goal, success] = Layout::horizontal([
             Constraint::Percentage(40),
@@ -158,14 +165,7 @@ impl UiState {
     /// The scene panel's area on a screen of `area` (the frame loop asks,
     /// to tell the feed its size).
     pub fn scene_area(&self, area: Rect) -> Option<Rect> {
-        let [_, body, _] = Layout::vertical([
-            Constraint::Length(4),
-            Constraint::Min(8),
-            Constraint::Length(1),
-        ])
-        .areas(area);
-        let [charts, _] =
-            Layout::vertical([Constraint::Percentage(45), Constraint::Percentage(55)]).areas(body);
+        let [_, charts, _, _] = rows(area);
         self.split_scene(charts, area.width).1
     }
 

@@ -10,7 +10,7 @@ use ratatui::style::Color;
 
 use super::scene::SceneFrame;
 use super::state::{Mode, UiState};
-use super::tests::{draw, ev, key, mid_llm, mid_lqr, started, state_of};
+use super::tests::{draw, ev, key, mid_llm, mid_lqr, started, state_of, step};
 use super::theme::Theme;
 use crate::runner::replay::{Episode, Recorded};
 use crate::runner::{Phase, RunEventKind};
@@ -127,28 +127,13 @@ fn the_header_shows_a_spinner_and_the_running_llm_calls_time() {
     assert!(b.contains("LLM call 12.6s"), "{b}");
     assert_ne!(a.chars().nth(1), b.chars().nth(1), "the spinner turns");
     // The reply and its step restart the clock of the next call.
-    state.apply(&ev(12.6, step_llm(1)));
+    state.apply(&step(Phase::Llm, None, 0, 1, 12.6));
     state.tick(t0 + Duration::from_millis(13_600));
     let c = header(&state);
     assert!(c.contains("LLM call 1.0s"), "{c}");
     // A finished run shows neither.
     let done = state_of(Mode::View, &[started("crto")]);
     assert!(!header(&done).contains("LLM call"));
-}
-
-fn step_llm(step: usize) -> RunEventKind {
-    RunEventKind::StepTaken {
-        phase: Phase::Llm,
-        iteration: None,
-        rollout: 0,
-        step,
-        action: [0.0; 4],
-        reward: 0.0,
-        reach_dist: 0.1,
-        goal_dist: 0.1,
-        success: false,
-        clearance: None,
-    }
 }
 
 #[test]
@@ -158,7 +143,7 @@ fn the_eta_comes_from_measured_step_and_iteration_times() {
     let mut state = UiState::new(Mode::Live, Theme::PLAIN);
     state.apply(&ev(0.0, started("crto").event));
     for s in 1..=5 {
-        state.apply(&ev(2.0 * s as f64, step_llm(s)));
+        state.apply(&step(Phase::Llm, None, 0, s, 2.0 * s as f64));
     }
     let (left, complete) = state.eta_s().unwrap();
     assert!((left - 30.0).abs() < 1e-9, "{left}");

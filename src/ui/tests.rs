@@ -57,7 +57,13 @@ fn dists(iteration: usize, step: usize) -> (f64, f64) {
     (reach, goal)
 }
 
-fn step(phase: Phase, iteration: Option<usize>, rollout: usize, step: usize, t: f64) -> RunEvent {
+pub(super) fn step(
+    phase: Phase,
+    iteration: Option<usize>,
+    rollout: usize,
+    step: usize,
+    t: f64,
+) -> RunEvent {
     let (reach_dist, goal_dist) = dists(iteration.unwrap_or(1), step);
     ev(
         t,
