@@ -29,6 +29,7 @@ macro_rules! say {
     }};
 }
 
+pub mod assets;
 pub mod catalog;
 pub mod cli;
 pub mod error;

@@ -17,8 +17,10 @@ use crate::runner::{RunFailure, RunOptions, RunOutcome, run_workflow};
 use crate::sim::{self, Env, Model, TaskKind};
 use crate::ui;
 
+mod init;
 mod report;
 use crate::workflow::{self, Overrides, Workflow};
+pub use init::InitArgs;
 pub use report::{CompareArgs, PlotArgs};
 use report::{compare_command, plot_command, render_command};
 
@@ -71,6 +73,10 @@ pub enum Command {
         #[arg(value_enum)]
         what: crate::catalog::Listing,
     },
+    /// Start a new workflow: a folder with a commented workflow for a task
+    /// and method, the shared settings it extends, and the shipped scenes
+    /// and prompts (so it runs from anywhere).
+    Init(InitArgs),
     /// Print a completion script for a shell, e.g.
     /// `crto completions bash > ~/.local/share/bash-completion/completions/crto`.
     Completions {
@@ -148,9 +154,10 @@ pub struct ExpertArgs {
     /// Seed of the first episode.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Folder holding the scenes (button_press.xml, ...).
-    #[arg(long, default_value = "scenes")]
-    pub scenes: PathBuf,
+    /// Folder holding the scenes (button_press.xml, ...). Default:
+    /// scenes/ in the current directory, else the scenes built into crto.
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
 }
 
 /// `crto --version`: crto's and MuJoCo's versions.
@@ -186,6 +193,7 @@ pub fn run<T: Into<std::ffi::OsString> + Clone>(
         Command::Render(args) => render_command(&args, out),
         Command::Compare(args) => compare_command(&args, out),
         Command::Sweep(args) => sweep_command(&args, out),
+        Command::Init(args) => init::init_command(&args, out),
         Command::List { what } => write_stdout(out, &crate::catalog::list(what)),
         Command::Completions { shell } => {
             let mut text = Vec::new();
@@ -434,8 +442,16 @@ struct ExpertSummary {
 }
 
 fn expert(args: &ExpertArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let scenes = match &args.scenes {
+        Some(dir) => dir.clone(),
+        None => crate::assets::scenes_dir(Path::new("scenes")).map_err(|source| Error::Io {
+            action: "write the built-in scenes to",
+            path: std::env::temp_dir(),
+            source,
+        })?,
+    };
     for kind in parse_tasks(&args.task)? {
-        let model = load_scene(&args.scenes, kind)?;
+        let model = load_scene(&scenes, kind)?;
         let mut steps = Vec::new();
         for (i, seed) in (args.seed..args.seed + args.episodes).enumerate() {
             // A task with fixed configurations (panda-shelf) takes them in turn.
