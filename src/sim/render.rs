@@ -223,7 +223,8 @@ impl Drop for GlContext {
     fn drop(&mut self) {
         let _ = self.egl.make_current(self.display, None, None, None);
         let _ = self.egl.destroy_context(self.display, self.context);
-        let _ = self.egl.terminate(self.display);
+        // The display stays initialised: EGL shares one per process, and
+        // terminating it would break another renderer's context.
     }
 }
 
