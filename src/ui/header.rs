@@ -10,6 +10,7 @@ use ratatui::widgets::{Paragraph, Widget};
 
 use super::render::{block, elapsed, thousands};
 use super::state::{Mode, RunPhase, UiState};
+use crate::workflow::Method;
 
 /// Braille spinner frames, one every 100 ms of the run.
 const SPINNER: [&str; 10] = ["⠋", "⠙", "⠹", "⠸", "⠼", "⠴", "⠦", "⠧", "⠇", "⠏"];
@@ -49,10 +50,10 @@ impl UiState {
         }
         let t = &self.timing;
         let start = t.started_s?;
-        let rows_total = if self.iterations_planned > 0 || self.samples > 0 {
-            self.iterations_planned + 1
-        } else {
-            0
+        // Rows 0..=iterations; LCCT has none (the LLM runs the whole horizon).
+        let rows_total = match self.method {
+            Some(Method::Lcct) | None => 0,
+            Some(_) => self.iterations_planned + 1,
         };
         let rows_left = rows_total.saturating_sub(self.iterations.len().max(t.rows_s.len()));
         let mut left = 0.0;

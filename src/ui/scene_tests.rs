@@ -162,6 +162,16 @@ fn the_eta_comes_from_measured_step_and_iteration_times() {
     assert_eq!(done.eta_s(), None);
     // The LLM panel's state: mid-phase, a lower bound.
     assert!(!mid_llm().eta_s().unwrap().1);
+    // LCCT has no LQR rows: its LLM phase's time is the whole of it.
+    let mut lcct = UiState::new(Mode::Live, Theme::PLAIN);
+    lcct.apply(&ev(0.0, started("lcct").event));
+    lcct.timing.llm_steps = Some(10);
+    for s in 1..=4 {
+        lcct.apply(&step(Phase::Llm, None, 0, s, 1.5 * s as f64));
+    }
+    let (left, complete) = lcct.eta_s().unwrap();
+    assert!(complete, "nothing after the LLM phase");
+    assert!((left - 9.0).abs() < 1e-9, "{left}");
 }
 
 #[test]
