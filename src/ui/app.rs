@@ -141,20 +141,9 @@ pub struct LoopEnd {
 }
 
 /// Runs the UI until the state says to leave. `control` receives the stop
-/// and pause requests (none when only viewing).
+/// and pause requests (none when only viewing); `scene` feeds the scene
+/// panel (none: no panel).
 pub fn run_loop<B: Backend>(
-    terminal: &mut Terminal<B>,
-    state: &mut UiState,
-    source: &mut dyn RunSource,
-    input: &mut dyn InputSource,
-    control: Option<&Control>,
-    frame: Duration,
-) -> io::Result<LoopEnd> {
-    run_loop_with_scene(terminal, state, source, input, control, frame, None)
-}
-
-/// [`run_loop`] with a scene panel fed by `scene`.
-pub fn run_loop_with_scene<B: Backend>(
     terminal: &mut Terminal<B>,
     state: &mut UiState,
     source: &mut dyn RunSource,

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::mpsc;
 
-use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop_with_scene};
+use super::app::{ChannelSink, CrosstermInput, FRAME, run_loop};
 use super::scene::SceneFeed;
 use super::state::{Mode, UiState};
 use super::tail::Tail;
@@ -61,7 +61,7 @@ pub fn run_live(
             }
         };
         let mut rx = rx;
-        run_loop_with_scene(
+        run_loop(
             guard.terminal(),
             &mut state,
             &mut rx,
@@ -105,7 +105,7 @@ pub fn view(run_dir: &Path, scene: bool) -> io::Result<()> {
     let mut state = UiState::new(Mode::View, Theme::from_env());
     let feed = scene.then(|| SceneFeed::replay(run_dir.to_path_buf()));
     let mut guard = TerminalGuard::enter()?;
-    run_loop_with_scene(
+    run_loop(
         guard.terminal(),
         &mut state,
         &mut tail,

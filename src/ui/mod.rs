@@ -26,7 +26,6 @@ pub mod theme;
 
 pub use app::{
     ChannelSink, CrosstermInput, FRAME, InputSource, LoopEnd, Next, RunSource, run_loop,
-    run_loop_with_scene,
 };
 pub use live::{LiveEnd, run_live, view};
 pub use state::{Action, Focus, LlmExchange, Mode, RunPhase, UiState};

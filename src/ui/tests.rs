@@ -354,6 +354,7 @@ fn thousands_of_events_cost_a_few_draws() {
         &mut input,
         None,
         Duration::from_millis(40),
+        None,
     )
     .unwrap();
     assert_eq!(state.events_seen, n);
@@ -392,6 +393,7 @@ fn q_mid_run_stops_the_run_and_leaves_once_it_has_finished() {
             &mut input,
             Some(control),
             Duration::from_millis(5),
+            None,
         )
         .unwrap();
         handle.join().unwrap();
