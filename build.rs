@@ -70,16 +70,16 @@ fn main() {
         .clang_arg(format!("-I{include}"))
         // Only what crto uses: keeps the generated file (and its layout
         // tests) small.
-        .allowlist_function("mj_(loadXML|makeData|deleteData|deleteModel|resetData|step|forward|name2id|id2name|version|versionString)")
+        .allowlist_function("mj_(loadXML|copyModel|makeData|deleteData|deleteModel|resetData|step|forward|name2id|id2name|version|versionString)")
         // The renderer (sim::render): scene, camera and OpenGL context.
         .allowlist_function("mjv_(defaultCamera|defaultOption|defaultPerturb|defaultScene|makeScene|freeScene|updateScene)")
         .allowlist_function("mjr_(defaultContext|makeContext|freeContext|setBuffer|render|readPixels|overlay)")
         .allowlist_var("mju_user_(error|warning)")
-        .allowlist_type("mjModel|mjData|mjtObj|mjtWarning|mjtGeom|mjtNum")
+        .allowlist_type("mjModel|mjData|mjtObj|mjtWarning|mjtGeom|mjtNum|mjtEq|mjtTrn")
         .allowlist_type("mjvScene|mjvCamera|mjvOption|mjvPerturb|mjvGLCamera|mjrContext|mjrRect")
         .allowlist_type("mjtCatBit|mjtFramebuffer|mjtFont|mjtFontScale|mjtGridPos|mjtCamera")
         .allowlist_var("mjNEQDATA|mjNWARNING|mjVERSION_HEADER")
-        .rustified_enum("mjtObj_|mjtWarning_|mjtGeom_")
+        .rustified_enum("mjtObj_|mjtWarning_|mjtGeom_|mjtEq_|mjtTrn_")
         .constified_enum("mjtCatBit_|mjtFramebuffer_|mjtFont_|mjtFontScale_|mjtGridPos_|mjtCamera_")
         .derive_default(false)
         .layout_tests(true)

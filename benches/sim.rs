@@ -40,7 +40,7 @@ fn env_loop(env: &mut Env) -> (Duration, Vec<f64>) {
 
 /// The same work with nothing but array writes around `mj_step`.
 fn raw_loop(env: &Env) -> (Duration, Vec<f64>) {
-    let model = env.model();
+    let model = env.data().model();
     let spec = env.spec();
     let quat = [
         std::f64::consts::FRAC_1_SQRT_2,

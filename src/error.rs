@@ -109,6 +109,9 @@ fn sim_exit_code(e: &SimError) -> i32 {
         | SimError::SceneCompile { .. }
         | SimError::MissingName { .. }
         | SimError::NotMocap { .. }
+        | SimError::NoActuatorOnJoint { .. }
+        | SimError::NoWeld { .. }
+        | SimError::HandNotAtStart { .. }
         | SimError::NoTcpSites { .. }
         | SimError::ArmJoints { .. } => 2,
         SimError::NonFiniteAction { .. }

@@ -224,34 +224,21 @@ fn edited_scenes(dir: &Path, file: &str, edit: impl Fn(String) -> String) {
     }
 }
 
-/// A change to a scene file's text.
-type Edit = fn(String) -> String;
-
 #[test]
-fn unnamed_finger_actuators_and_a_fixture_that_is_not_mocap_fail_check() {
+fn unnamed_finger_actuators_fail_check() {
+    // (A fixture that is not a mocap body is placed through the model, not
+    // refused: tests/custom_task_keys.rs.)
     let repo = env!("CARGO_MANIFEST_DIR");
     let workflow = format!("{repo}/workflows/button-press-lgc.toml");
-    let cases: [(&str, Edit, &str); 2] = [
-        (
-            "sawyer.xml",
-            |t| t.replace(r#"<position name="r_close" "#, "<position "),
-            "r_close",
-        ),
-        (
-            "button_press.xml",
-            |t| t.replace(r#"<body name="box" mocap="true""#, r#"<body name="box""#),
-            "box",
-        ),
-    ];
-    for (file, edit, needle) in cases {
-        let dir = tempfile::tempdir().unwrap();
-        edited_scenes(dir.path(), file, edit);
-        let scene = format!(
-            "task.scene=\"{}\"",
-            dir.path().join("button_press.xml").display()
-        );
-        both_refuse(dir.path(), &[&workflow, "--set", &scene], needle);
-    }
+    let dir = tempfile::tempdir().unwrap();
+    edited_scenes(dir.path(), "sawyer.xml", |t| {
+        t.replace(r#"<position name="r_close" "#, "<position ")
+    });
+    let scene = format!(
+        "task.scene=\"{}\"",
+        dir.path().join("button_press.xml").display()
+    );
+    both_refuse(dir.path(), &[&workflow, "--set", &scene], "r_close");
 }
 
 #[test]

@@ -109,7 +109,7 @@ fn hand_follows_the_mocap() {
 fn hand_stays_in_bounds_and_joints_within_limits() {
     for kind in TaskKind::ALL {
         let mut env = env(kind);
-        let model = env.model().clone();
+        let model = env.data().model().clone();
         let spec = kind.spec();
         let joints = spec.arm_joints.clone();
         let limits: Vec<(&str, usize, [f64; 2])> = joints

@@ -342,6 +342,9 @@ impl SceneInspector for BrokenScene {
     fn joints(&self, _: &Path) -> Result<Vec<String>, String> {
         Err("unused".into())
     }
+    fn actuators(&self, _: &Path) -> Result<Vec<String>, String> {
+        Err("unused".into())
+    }
 }
 
 #[test]

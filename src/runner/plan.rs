@@ -29,7 +29,8 @@ pub fn preflight(wf: &Workflow) -> Result<(), RunError> {
     let spec = task_spec(wf);
     let model = Arc::new(Model::from_xml(&wf.task.scene)?);
     let mut env = sim::Env::new(model, spec.clone())?;
-    env.reset(wf.seed);
+    let start = env.reset(wf.seed);
+    env.check_start(&start)?;
     if MethodPlan::of(wf, &spec).llm_steps.is_some() {
         llm_agent(&wf.llm, &wf.prompts, &spec, Cancel::default())?;
     }
@@ -54,7 +55,7 @@ pub fn task_spec(wf: &Workflow) -> TaskSpec {
                 name: wf.name.clone(),
                 kind: None,
                 tcp_sites: custom.tcp_sites,
-                object_site: custom.object_site,
+                object: custom.object,
                 goal_site: custom.goal_site,
                 goal_axis: custom.goal_axis,
                 success_threshold: custom.success_threshold,
@@ -68,11 +69,12 @@ pub fn task_spec(wf: &Workflow) -> TaskSpec {
                 object_joint_init,
                 reward_clip: true,
                 horizon: task.horizon,
-                arm_joints: sim::SAWYER_ARM_JOINTS.map(String::from).to_vec(),
-                finger_actuators: ["r_close".into(), "l_close".into()],
+                arm_joints: custom.arm_joints,
+                fingers: custom.fingers,
                 hand_quat: sim::META_WORLD_HAND_QUAT,
                 arm_init: None,
-                settle_steps: sim::RESET_SETTLE_STEPS,
+                settle_steps: custom.settle_steps,
+                reset_weld: custom.reset_weld,
                 obstacle_bodies: Vec::new(),
                 no_object: false,
             }
@@ -165,5 +167,8 @@ impl SceneInspector for MujocoInspector {
     }
     fn joints(&self, scene: &Path) -> Result<Vec<String>, String> {
         self.names(scene, ObjKind::Joint)
+    }
+    fn actuators(&self, scene: &Path) -> Result<Vec<String>, String> {
+        self.names(scene, ObjKind::Actuator)
     }
 }

@@ -68,6 +68,7 @@ pub fn run_workflow(
     // The start and the goal are fixed for the run (one object position).
     let mut env = sampler.env();
     let start = env.reset(wf.seed);
+    env.check_start(&start).map_err(RunError::from)?;
     let cost = task_cost(&wf.cost, start.goal, spec.goal_axis, &env.obstacle_boxes());
 
     let (dir, lgc, resumed_after, offset_s) = match &options.resume {

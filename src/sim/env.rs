@@ -11,6 +11,9 @@
 //!   from the task's range by the seed, the object joint and (if the task
 //!   gives them) the arm's joints set, then the hand driven to its start for
 //!   the task's `settle_steps` control steps.
+//! - A task that changes its model (a static fixture, whose `body_pos` each
+//!   reset sets, or a weld reset at load) runs on the env's own copy of the
+//!   model, so envs on other threads are not touched.
 //! - With obstacles (panda-shelf), each step also reports the arm's
 //!   [`Clearance`], and a contact at any step fails the episode: success is
 //!   `goalDist <= threshold` and no collision since reset.
@@ -21,8 +24,9 @@ use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 
 use super::SimError;
-use super::model::{Data, Model, ObjKind, Warning};
-use super::task::TaskSpec;
+use super::data::{Data, Warning};
+use super::model::{Model, ObjKind};
+use super::task::{Fingers, ObjectPoint, TaskSpec};
 pub use crate::types::{Aabb, Action, Clearance, Feedback};
 
 /// MuJoCo steps per control step (Meta-World's frame_skip).
@@ -31,6 +35,12 @@ pub const FRAME_SKIP: usize = 5;
 pub const RESET_SETTLE_STEPS: usize = super::task::META_WORLD_SETTLE_STEPS;
 /// The mocap moves this far per unit of action (metres).
 pub const ACTION_SCALE: f64 = 0.01;
+/// After a reset, the TCP must be this close to the task's `hand_init` (m):
+/// the shipped scenes leave it 5-10 cm away (the fingertips hang below the
+/// hand), a hand held at the weld's scene offset is 0.7 m or more away.
+pub const HAND_START_TOLERANCE: f64 = 0.25;
+/// The mocap body the hand is welded to, in every scene.
+pub const HAND_MOCAP: &str = "mocap";
 /// The Sawyer arm's joints, in state order.
 pub const ARM_JOINTS: [&str; 7] = super::task::SAWYER_ARM_JOINTS;
 
@@ -40,9 +50,9 @@ struct Ids {
     arm_qpos: [usize; 7],
     arm_dof: [usize; 7],
     hand_mocap: usize,
-    fixture_mocap: Option<usize>,
+    fixture: Option<Fixture>,
     tcp_sites: Vec<usize>,
-    object_site: usize,
+    object: Point,
     goal_site: usize,
     finger_right: usize,
     finger_left: usize,
@@ -51,6 +61,22 @@ struct Ids {
     obstacle_geom: Vec<bool>,
     /// The largest margin of an obstacle geom: the nearest distance reported.
     obstacle_margin: f64,
+}
+
+/// How the fixture is placed on reset.
+#[derive(Debug, Clone, Copy)]
+enum Fixture {
+    /// A mocap body: its mocap position.
+    Mocap(usize),
+    /// A static body: its `body_pos` in the env's own model.
+    Static(usize),
+}
+
+/// Where the object is read.
+#[derive(Debug, Clone, Copy)]
+enum Point {
+    Site(usize),
+    Body { body: usize, offset: [f64; 3] },
 }
 
 /// One episode's simulation of a task. Owns its `Data`; the `Model` is shared.
@@ -70,6 +96,19 @@ impl Env {
     /// Binds a task to a compiled scene, checking that every named part exists.
     pub fn new(model: Arc<Model>, spec: TaskSpec) -> Result<Env, SimError> {
         let ids = resolve(&model, &spec)?;
+        let changes_model = spec.reset_weld || matches!(ids.fixture, Some(Fixture::Static(_)));
+        let model = if changes_model {
+            let mut own = model.duplicate();
+            if spec.reset_weld {
+                let hand = own.require(ObjKind::Body, HAND_MOCAP)?;
+                for (eq, _) in own.welds_of(hand) {
+                    own.reset_weld_relpose(eq);
+                }
+            }
+            Arc::new(own)
+        } else {
+            model
+        };
         Ok(Env {
             data: Data::new(model),
             spec,
@@ -85,7 +124,8 @@ impl Env {
         &self.spec
     }
 
-    pub fn model(&self) -> &Arc<Model> {
+    /// The model this env simulates (its own copy when the task changes it).
+    pub fn model(&self) -> &Model {
         self.data.model()
     }
 
@@ -118,9 +158,18 @@ impl Env {
     /// Starts an episode: the same seed always gives the same episode.
     pub fn reset(&mut self, seed: u64) -> Feedback {
         let object = self.object_position(seed);
-        self.data.reset();
-        if let Some(fixture) = self.ids.fixture_mocap {
-            self.data.mocap_pos_mut()[3 * fixture..3 * fixture + 3].copy_from_slice(&object);
+        match self.ids.fixture {
+            Some(Fixture::Mocap(fixture)) => {
+                self.data.reset();
+                self.data.mocap_pos_mut()[3 * fixture..3 * fixture + 3].copy_from_slice(&object);
+            }
+            Some(Fixture::Static(body)) => {
+                let model = (self.data.model_mut())
+                    .expect("an env with a static fixture owns its model (Env::new)");
+                model.set_body_pos(body, object);
+                self.data.reset();
+            }
+            None => self.data.reset(),
         }
         if let Some(adr) = self.ids.object_qpos {
             self.data.qpos_mut()[adr] = self.spec.object_joint_init;
@@ -138,6 +187,11 @@ impl Env {
                 self.data.step();
             }
         }
+        if self.spec.settle_steps == 0 {
+            // No step computed the positions this reset set.
+            self.set_hand_target(hand_init);
+            self.data.forward();
+        }
         self.step = 0;
         self.max_dist = 0.0;
         self.collided = false;
@@ -150,6 +204,22 @@ impl Env {
         };
         self.last = Some(feedback);
         feedback
+    }
+
+    /// Whether the reset that gave `start` brought the TCP near the task's
+    /// `hand_init` (within [`HAND_START_TOLERANCE`]); a run checks it once,
+    /// so a scene whose hand cannot follow its mocap target is refused.
+    pub fn check_start(&self, start: &Feedback) -> Result<(), SimError> {
+        let distance = distance(&start.tcp, &self.spec.hand_init);
+        if distance <= HAND_START_TOLERANCE {
+            return Ok(());
+        }
+        Err(SimError::HandNotAtStart {
+            path: self.model().path().to_path_buf(),
+            settle_steps: self.spec.settle_steps,
+            distance,
+            hand_init: self.spec.hand_init,
+        })
     }
 
     /// One control step. A non-finite action is refused before it reaches
@@ -257,7 +327,13 @@ impl Env {
         }
         let n = self.ids.tcp_sites.len() as f64;
         tcp = tcp.map(|c| c / n);
-        let object = d.site_xpos(self.ids.object_site);
+        let object = match self.ids.object {
+            Point::Site(site) => d.site_xpos(site),
+            Point::Body { body, offset } => {
+                let p = d.body_xpos(body);
+                std::array::from_fn(|i| p[i] + offset[i])
+            }
+        };
         let goal = d.site_xpos(self.ids.goal_site);
         let reach_dist = distance(&tcp, &object);
         let goal_dist = match self.spec.goal_axis.index() {
@@ -359,8 +435,26 @@ fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
             body: body.to_owned(),
         })
     };
-    let hand_mocap = mocap_of("mocap")?;
-    let fixture_mocap = spec.fixture_body.as_deref().map(mocap_of).transpose()?;
+    let hand_mocap = mocap_of(HAND_MOCAP)?;
+    if spec.reset_weld {
+        let hand = model.require(ObjKind::Body, HAND_MOCAP)?;
+        if model.welds_of(hand).is_empty() {
+            return Err(SimError::NoWeld {
+                path: model.path().to_path_buf(),
+                body: HAND_MOCAP.to_owned(),
+            });
+        }
+    }
+    let fixture = match spec.fixture_body.as_deref() {
+        None => None,
+        Some(body) => {
+            let id = model.require(ObjKind::Body, body)?;
+            Some(match model.body_mocap_id(id) {
+                Some(mocap) => Fixture::Mocap(mocap),
+                None => Fixture::Static(id),
+            })
+        }
+    };
     let tcp_sites = spec
         .tcp_sites
         .iter()
@@ -371,11 +465,28 @@ fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
             task: spec.name.clone(),
         });
     }
-    let object_site = model.require(ObjKind::Site, &spec.object_site)?;
+    let object = match &spec.object {
+        ObjectPoint::Site(site) => Point::Site(model.require(ObjKind::Site, site)?),
+        ObjectPoint::Body { name, offset } => Point::Body {
+            body: model.require(ObjKind::Body, name)?,
+            offset: *offset,
+        },
+    };
     let goal_site = model.require(ObjKind::Site, &spec.goal_site)?;
-    let [right, left] = &spec.finger_actuators;
-    let finger_right = model.require(ObjKind::Actuator, right)?;
-    let finger_left = model.require(ObjKind::Actuator, left)?;
+    let actuator_of = |joint: &str| -> Result<usize, SimError> {
+        let id = model.require(ObjKind::Joint, joint)?;
+        (model.actuators_of_joint(id).first().copied()).ok_or_else(|| SimError::NoActuatorOnJoint {
+            path: model.path().to_path_buf(),
+            joint: joint.to_owned(),
+        })
+    };
+    let (finger_right, finger_left) = match &spec.fingers {
+        Fingers::Actuators([right, left]) => (
+            model.require(ObjKind::Actuator, right)?,
+            model.require(ObjKind::Actuator, left)?,
+        ),
+        Fingers::OfJoints([right, left]) => (actuator_of(right)?, actuator_of(left)?),
+    };
     let obstacle_bodies = spec
         .obstacle_bodies
         .iter()
@@ -414,9 +525,9 @@ fn resolve(model: &Model, spec: &TaskSpec) -> Result<Ids, SimError> {
         arm_qpos,
         arm_dof,
         hand_mocap,
-        fixture_mocap,
+        fixture,
         tcp_sites,
-        object_site,
+        object,
         goal_site,
         finger_right,
         finger_left,

@@ -4,6 +4,8 @@
 //! Owns every `unsafe` of crto (in `ffi` and `model`). Knows nothing of
 //! LLMs, the optimiser, the runner or the UI.
 
+#[allow(unsafe_code)]
+mod data;
 mod env;
 mod expert;
 #[allow(unsafe_code)]
@@ -18,16 +20,17 @@ mod tasks;
 
 use std::path::PathBuf;
 
+pub use data::{Contact, Data, SceneState, Warning};
 pub use env::{
-    ACTION_SCALE, ARM_JOINTS, Action, Clearance, Env, FRAME_SKIP, Feedback, RESET_SETTLE_STEPS,
+    ACTION_SCALE, ARM_JOINTS, Action, Clearance, Env, FRAME_SKIP, Feedback, HAND_START_TOLERANCE,
+    RESET_SETTLE_STEPS,
 };
 pub use expert::expert_action;
-pub use model::{
-    Contact, Data, Model, ObjKind, SceneState, Warning, mujoco_version, mujoco_versions,
-};
+pub use model::{Model, ObjKind, mujoco_version, mujoco_versions};
 pub use tap::{FILM_FRAMES, Film, SceneTap};
 pub use task::{
-    GoalAxis, HAND_HIGH, HAND_LOW, META_WORLD_HAND_QUAT, SAWYER_ARM_JOINTS, TaskKind, TaskSpec,
+    Fingers, GoalAxis, HAND_HIGH, HAND_LOW, META_WORLD_HAND_QUAT, ObjectPoint, SAWYER_ARM_JOINTS,
+    TaskKind, TaskSpec,
 };
 pub use tasks::panda_shelf;
 
@@ -51,6 +54,23 @@ pub enum SimError {
     },
     #[error("body `{body}` in scene {} is not a mocap body (add mocap=\"true\")", path.display())]
     NotMocap { path: PathBuf, body: String },
+    #[error("no actuator in scene {} drives joint `{joint}` directly", path.display())]
+    NoActuatorOnJoint { path: PathBuf, joint: String },
+    #[error("the task resets the hand's weld, but scene {} has no weld on body `{body}`", path.display())]
+    NoWeld { path: PathBuf, body: String },
+    #[error(
+        "in scene {}, after the reset's {settle_steps} settle steps the TCP is {distance:.2} m from \
+         the task's hand_init {hand_init:?}: the hand does not follow its mocap target. If the \
+         scene's weld on `mocap` has no relpose (as in Meta-World's files), set \
+         task.reset_weld = true; if the arm needs longer to get there, raise task.settle_steps",
+        path.display()
+    )]
+    HandNotAtStart {
+        path: PathBuf,
+        settle_steps: usize,
+        distance: f64,
+        hand_init: [f64; 3],
+    },
     #[error("task {task} names {count} arm joints; the state has exactly 7")]
     ArmJoints { task: String, count: usize },
     #[error("task {task} names no TCP site")]

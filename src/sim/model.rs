@@ -2,12 +2,15 @@
 //!
 //! A [`Model`] is compiled once and then only read, so it is shared (`Arc`)
 //! by every rollout and thread; each rollout owns one [`Data`], freed on drop.
-//! This file and `ffi.rs` hold all of crto's `unsafe`.
+//! The few changes a task makes to a model (a weld's relative pose, a
+//! static fixture's position) go through `&mut Model`, so only an unshared
+//! model, such as an env's own [`Model::duplicate`], can be changed.
+//! This file, `data.rs`, `render.rs` and `ffi.rs` hold all of crto's `unsafe`.
 
 use std::ffi::{CStr, CString, c_char, c_int};
 use std::path::{Path, PathBuf};
 use std::ptr::NonNull;
-use std::sync::{Arc, Once};
+use std::sync::Once;
 
 use super::SimError;
 use super::ffi;
@@ -77,15 +80,19 @@ fn install_warning_handler() {
     });
 }
 
-/// A compiled MuJoCo model (`mjModel`), immutable after loading.
+/// A compiled MuJoCo model (`mjModel`), changed only through `&mut self`.
 pub struct Model {
-    raw: NonNull<ffi::mjModel>,
+    pub(super) raw: NonNull<ffi::mjModel>,
     path: PathBuf,
+    /// Bodies whose position [`set_body_pos`](Model::set_body_pos) changed:
+    /// a [`SceneState`] carries them, so a renderer's model shows them too.
+    pub(super) placed: Vec<usize>,
 }
 
-// SAFETY: crto never mutates an mjModel after compilation, and MuJoCo's
-// simulation functions take the model as `const mjModel*`, so one model may
-// be read from many threads, each with its own mjData.
+// SAFETY: crto changes an mjModel only through `&mut Model` (so never while
+// it is shared), and MuJoCo's simulation functions take the model as
+// `const mjModel*`, so one model may be read from many threads, each with
+// its own mjData.
 unsafe impl Send for Model {}
 unsafe impl Sync for Model {}
 
@@ -120,6 +127,7 @@ impl Model {
             Some(raw) => Ok(Model {
                 raw,
                 path: path.to_path_buf(),
+                placed: Vec::new(),
             }),
             None => {
                 // SAFETY: MuJoCo NUL-terminates the message within the buffer.
@@ -145,6 +153,86 @@ impl Model {
         m.vis.global.offheight = height as c_int;
     }
 
+    /// A copy of this model (`mj_copyModel`) that this one's changes do not reach.
+    pub fn duplicate(&self) -> Model {
+        // SAFETY: the source is live; a null destination makes MuJoCo allocate.
+        let raw = unsafe { ffi::mj_copyModel(std::ptr::null_mut(), self.raw.as_ptr()) };
+        Model {
+            raw: NonNull::new(raw).expect("mj_copyModel returned null: out of memory"),
+            path: self.path.clone(),
+            placed: self.placed.clone(),
+        }
+    }
+
+    /// Moves a body relative to its parent (`body_pos`): how a fixture
+    /// that is not a mocap body is placed. Takes effect at the next step
+    /// or forward of any Data of this model.
+    pub fn set_body_pos(&mut self, body: usize, pos: [f64; 3]) {
+        assert!(body < self.m().nbody as usize, "body {body} out of range");
+        // SAFETY: body_pos has 3 numbers per body; the model is borrowed mutably.
+        let p =
+            unsafe { std::slice::from_raw_parts_mut(self.raw.as_mut().body_pos.add(3 * body), 3) };
+        p.copy_from_slice(&pos);
+        if !self.placed.contains(&body) {
+            self.placed.push(body);
+        }
+    }
+
+    /// A body's position relative to its parent (`body_pos`).
+    pub fn body_pos(&self, body: usize) -> [f64; 3] {
+        assert!(body < self.m().nbody as usize, "body {body} out of range");
+        // SAFETY: body_pos has 3 numbers per body.
+        let p = unsafe { std::slice::from_raw_parts(self.m().body_pos.add(3 * body), 3) };
+        [p[0], p[1], p[2]]
+    }
+
+    /// The weld constraints between `body` and another body, as
+    /// `(constraint, other body)`.
+    pub fn welds_of(&self, body: usize) -> Vec<(usize, usize)> {
+        let m = self.m();
+        let n = m.neq as usize;
+        (0..n)
+            .filter(|&eq| self.int_at(m.eq_type, n, eq) == ffi::mjtEq_::mjEQ_WELD as i32)
+            .filter_map(|eq| {
+                let (a, b) = (
+                    self.int_at(m.eq_obj1id, n, eq),
+                    self.int_at(m.eq_obj2id, n, eq),
+                );
+                let (a, b) = (a as usize, b as usize);
+                (a == body)
+                    .then_some((eq, b))
+                    .or((b == body).then_some((eq, a)))
+            })
+            .collect()
+    }
+
+    /// Sets a weld's relative pose to the identity: the two bodies' frames
+    /// are held together, whatever their offset in the scene's `qpos0`
+    /// (MuJoCo computes a weld's pose from `qpos0` when the file gives no
+    /// `relpose`). The anchor and torque scale are kept.
+    pub fn reset_weld_relpose(&mut self, eq: usize) {
+        let n = ffi::mjNEQDATA as usize;
+        assert!(eq < self.neq(), "equality {eq} out of range");
+        // SAFETY: eq_data holds mjNEQDATA numbers per constraint; eq is in
+        // range; the model is borrowed mutably.
+        let data =
+            unsafe { std::slice::from_raw_parts_mut(self.raw.as_mut().eq_data.add(n * eq), n) };
+        // MuJoCo 2.2's weld data: anchor (3), relpose position (3) and
+        // quaternion (4), torque scale (1).
+        data[3..10].copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    }
+
+    /// The actuators that drive `joint` directly (transmission `joint`).
+    pub fn actuators_of_joint(&self, joint: usize) -> Vec<usize> {
+        let m = self.m();
+        let nu = m.nu as usize;
+        (0..nu)
+            .filter(|&a| self.int_at(m.actuator_trntype, nu, a) == ffi::mjtTrn_::mjTRN_JOINT as i32)
+            // SAFETY: actuator_trnid has 2 ids per actuator; a < nu.
+            .filter(|&a| unsafe { *m.actuator_trnid.add(2 * a) } as usize == joint)
+            .collect()
+    }
+
     /// The free camera's vertical field of view (degrees).
     pub fn free_camera_fovy(&self) -> f64 {
         f64::from(self.m().vis.global.fovy)
@@ -154,7 +242,7 @@ impl Model {
         self.raw.as_ptr()
     }
 
-    fn m(&self) -> &ffi::mjModel {
+    pub(super) fn m(&self) -> &ffi::mjModel {
         // SAFETY: `raw` is a live model owned by self.
         unsafe { self.raw.as_ref() }
     }
@@ -229,7 +317,7 @@ impl Model {
         self.m().nmocap as usize
     }
 
-    fn nsite(&self) -> usize {
+    pub(super) fn nsite(&self) -> usize {
         self.m().nsite as usize
     }
 
@@ -323,15 +411,6 @@ impl Model {
     }
 }
 
-/// One contact MuJoCo found in the last step: two geoms and their signed
-/// distance (negative when they penetrate).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Contact {
-    pub geom1: usize,
-    pub geom2: usize,
-    pub dist: f64,
-}
-
 impl Drop for Model {
     fn drop(&mut self) {
         // SAFETY: the model was made by mj_loadXML and is freed once, here;
@@ -351,220 +430,6 @@ impl std::fmt::Debug for Model {
     }
 }
 
-/// One rollout's simulation state (`mjData`), freed on drop.
-pub struct Data {
-    raw: NonNull<ffi::mjData>,
-    model: Arc<Model>,
-}
-
-// SAFETY: an mjData is owned by exactly one Data and only touched through
-// `&mut self` (or read through `&self`), so moving it to another thread is
-// sound. It is not Sync-shared: Data has no interior mutability.
-unsafe impl Send for Data {}
-
-/// The mjData arrays crto reads or writes.
-#[derive(Clone, Copy)]
-enum Field {
-    Qpos,
-    Qvel,
-    Qacc,
-    Ctrl,
-    MocapPos,
-    MocapQuat,
-}
-
-impl Data {
-    pub fn new(model: Arc<Model>) -> Data {
-        // SAFETY: the model is live (we hold an Arc to it).
-        let raw = unsafe { ffi::mj_makeData(model.raw.as_ptr()) };
-        let raw = NonNull::new(raw).expect("mj_makeData returned null: out of memory");
-        Data { raw, model }
-    }
-
-    pub fn model(&self) -> &Arc<Model> {
-        &self.model
-    }
-
-    pub(super) fn raw_mut(&mut self) -> *mut ffi::mjData {
-        self.raw.as_ptr()
-    }
-
-    /// What the renderer needs to draw this state (`sim::render`).
-    pub fn scene_state(&self) -> SceneState {
-        SceneState {
-            qpos: self.qpos().to_vec(),
-            mocap_pos: self.mocap_pos().to_vec(),
-            mocap_quat: self.slice(Field::MocapQuat).to_vec(),
-        }
-    }
-
-    /// Sets the positions of a [`SceneState`] and recomputes the
-    /// kinematics (`mj_forward`); velocities are zeroed, time is kept.
-    pub fn set_scene_state(&mut self, state: &SceneState) {
-        self.qpos_mut().copy_from_slice(&state.qpos);
-        self.slice_mut(Field::Qvel).fill(0.0);
-        self.mocap_pos_mut().copy_from_slice(&state.mocap_pos);
-        self.mocap_quat_mut().copy_from_slice(&state.mocap_quat);
-        self.forward();
-    }
-
-    fn array(&self, field: Field) -> (*mut f64, usize) {
-        let m = self.model.m();
-        // SAFETY: raw is a live mjData made for `model`.
-        let d = unsafe { self.raw.as_ref() };
-        match field {
-            Field::Qpos => (d.qpos, m.nq as usize),
-            Field::Qvel => (d.qvel, m.nv as usize),
-            Field::Qacc => (d.qacc, m.nv as usize),
-            Field::Ctrl => (d.ctrl, m.nu as usize),
-            Field::MocapPos => (d.mocap_pos, 3 * m.nmocap as usize),
-            Field::MocapQuat => (d.mocap_quat, 4 * m.nmocap as usize),
-        }
-    }
-
-    fn slice(&self, field: Field) -> &[f64] {
-        let (ptr, len) = self.array(field);
-        // SAFETY: MuJoCo allocates `len` numbers for this field; the borrow
-        // of self keeps the data alive and unaliased by writers.
-        unsafe { std::slice::from_raw_parts(ptr, len) }
-    }
-
-    fn slice_mut(&mut self, field: Field) -> &mut [f64] {
-        let (ptr, len) = self.array(field);
-        // SAFETY: as above, with exclusive access through &mut self.
-        unsafe { std::slice::from_raw_parts_mut(ptr, len) }
-    }
-
-    pub fn qpos(&self) -> &[f64] {
-        self.slice(Field::Qpos)
-    }
-    pub fn qpos_mut(&mut self) -> &mut [f64] {
-        self.slice_mut(Field::Qpos)
-    }
-    pub fn qvel(&self) -> &[f64] {
-        self.slice(Field::Qvel)
-    }
-    pub fn qacc(&self) -> &[f64] {
-        self.slice(Field::Qacc)
-    }
-    pub fn ctrl_mut(&mut self) -> &mut [f64] {
-        self.slice_mut(Field::Ctrl)
-    }
-    pub fn ctrl(&self) -> &[f64] {
-        self.slice(Field::Ctrl)
-    }
-    pub fn mocap_pos(&self) -> &[f64] {
-        self.slice(Field::MocapPos)
-    }
-    pub fn mocap_pos_mut(&mut self) -> &mut [f64] {
-        self.slice_mut(Field::MocapPos)
-    }
-    pub fn mocap_quat_mut(&mut self) -> &mut [f64] {
-        self.slice_mut(Field::MocapQuat)
-    }
-
-    /// World position of a site, as left by the last `step`/`forward`.
-    pub fn site_xpos(&self, site: usize) -> [f64; 3] {
-        assert!(site < self.model.nsite(), "site {site} out of range");
-        // SAFETY: site_xpos has 3 numbers per site; site is in range.
-        let d = unsafe { self.raw.as_ref() };
-        let p = unsafe { std::slice::from_raw_parts(d.site_xpos.add(3 * site), 3) };
-        [p[0], p[1], p[2]]
-    }
-
-    /// World position of a body's frame, as left by the last `step`/`forward`.
-    pub fn body_xpos(&self, body: usize) -> [f64; 3] {
-        let m = self.model.m();
-        assert!(body < m.nbody as usize, "body {body} out of range");
-        // SAFETY: xpos has 3 numbers per body; body is in range.
-        let d = unsafe { self.raw.as_ref() };
-        let p = unsafe { std::slice::from_raw_parts(d.xpos.add(3 * body), 3) };
-        [p[0], p[1], p[2]]
-    }
-
-    /// The contacts of the last `step`/`forward`, including those within a
-    /// geom's margin that are not active (`gap`).
-    pub fn contacts(&self) -> impl Iterator<Item = Contact> + '_ {
-        // SAFETY: live mjData; `contact` holds `ncon` initialised entries.
-        let d = unsafe { self.raw.as_ref() };
-        let all = unsafe { std::slice::from_raw_parts(d.contact, d.ncon.max(0) as usize) };
-        all.iter().map(|c| Contact {
-            geom1: c.geom1 as usize,
-            geom2: c.geom2 as usize,
-            dist: c.dist,
-        })
-    }
-
-    /// World position and rotation (row-major 3 x 3) of a geom.
-    pub fn geom_pose(&self, geom: usize) -> ([f64; 3], [f64; 9]) {
-        let m = self.model.m();
-        assert!(geom < m.ngeom as usize, "geom {geom} out of range");
-        // SAFETY: geom_xpos / geom_xmat hold 3 / 9 numbers per geom; in range.
-        let d = unsafe { self.raw.as_ref() };
-        let p = unsafe { std::slice::from_raw_parts(d.geom_xpos.add(3 * geom), 3) };
-        let r = unsafe { std::slice::from_raw_parts(d.geom_xmat.add(9 * geom), 9) };
-        let mut rot = [0.0; 9];
-        rot.copy_from_slice(r);
-        ([p[0], p[1], p[2]], rot)
-    }
-
-    /// Simulated time in seconds.
-    pub fn time(&self) -> f64 {
-        // SAFETY: live mjData.
-        unsafe { self.raw.as_ref() }.time
-    }
-
-    /// How many times MuJoCo raised each warning since the last reset
-    /// (bad qacc means it reset an unstable simulation).
-    pub fn warning_count(&self, warning: Warning) -> i32 {
-        // SAFETY: live mjData; the index is one of mjNWARNING.
-        unsafe { self.raw.as_ref() }.warning[warning as usize].number
-    }
-
-    /// `mj_resetData`: qpos0, zero velocities, mocap at the model's pose.
-    pub fn reset(&mut self) {
-        // SAFETY: live model and data made for it.
-        unsafe { ffi::mj_resetData(self.model.raw.as_ptr(), self.raw.as_ptr()) }
-    }
-
-    /// One `mj_step`.
-    pub fn step(&mut self) {
-        // SAFETY: live model and data made for it.
-        unsafe { ffi::mj_step(self.model.raw.as_ptr(), self.raw.as_ptr()) }
-    }
-
-    /// `mj_forward`: recompute positions without advancing time.
-    pub fn forward(&mut self) {
-        // SAFETY: live model and data made for it.
-        unsafe { ffi::mj_forward(self.model.raw.as_ptr(), self.raw.as_ptr()) }
-    }
-}
-
-/// The positions that fix what a scene looks like: joint positions and the
-/// mocap bodies' poses. Copied out of a rollout's [`Data`] to be drawn
-/// elsewhere (another thread, another model of the same scene).
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneState {
-    pub qpos: Vec<f64>,
-    pub mocap_pos: Vec<f64>,
-    pub mocap_quat: Vec<f64>,
-}
-
-/// MuJoCo's warning kinds that crto checks.
-#[derive(Debug, Clone, Copy)]
-pub enum Warning {
-    BadQpos = ffi::mjtWarning_::mjWARN_BADQPOS as isize,
-    BadQvel = ffi::mjtWarning_::mjWARN_BADQVEL as isize,
-    BadQacc = ffi::mjtWarning_::mjWARN_BADQACC as isize,
-}
-
-impl Drop for Data {
-    fn drop(&mut self) {
-        // SAFETY: made by mj_makeData, freed once, here.
-        unsafe { ffi::mj_deleteData(self.raw.as_ptr()) }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -572,7 +437,7 @@ mod tests {
     const fn assert_send_sync<T: Send + Sync>() {}
     const fn assert_send<T: Send>() {}
     const _: () = assert_send_sync::<Model>();
-    const _: () = assert_send::<Data>();
+    const _: () = assert_send::<super::super::data::Data>();
 
     #[test]
     fn version_is_debians_2_2_2() {

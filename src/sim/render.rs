@@ -22,8 +22,9 @@ use std::sync::Arc;
 use khronos_egl as egl;
 
 use super::SimError;
+use super::data::{Data, SceneState};
 use super::ffi;
-use super::model::{Data, Model, ObjKind, SceneState};
+use super::model::{Model, ObjKind};
 
 /// The Debian packages that give EGL and OpenGL with Mesa's software driver.
 pub const GL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri";

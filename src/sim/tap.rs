@@ -8,7 +8,7 @@
 
 use std::sync::Mutex;
 
-use super::model::{Data, SceneState};
+use super::data::{Data, SceneState};
 
 /// About this many frames of each episode are kept.
 pub const FILM_FRAMES: usize = 25;

@@ -56,8 +56,8 @@ pub struct TaskSpec {
     pub kind: Option<TaskKind>,
     /// The TCP is the mean of these sites' positions.
     pub tcp_sites: Vec<String>,
-    /// The manipulated object (reachDist is measured to it).
-    pub object_site: String,
+    /// The manipulated object's point (reachDist is measured to it).
+    pub object: ObjectPoint,
     /// The target the object must reach (goalDist is measured to it).
     pub goal_site: String,
     pub goal_axis: GoalAxis,
@@ -68,7 +68,9 @@ pub struct TaskSpec {
     /// The mocap target of the hand is clipped to this box.
     pub hand_low: [f64; 3],
     pub hand_high: [f64; 3],
-    /// A mocap body placed at the drawn object position on reset.
+    /// A body placed at the drawn object position on reset: a mocap body
+    /// (its mocap position is set) or a static one (its position in the
+    /// env's own copy of the model is set, as Meta-World moves `body_pos`).
     pub fixture_body: Option<String>,
     /// The object position is drawn uniformly from this box by the seed.
     pub object_low: [f64; 3],
@@ -84,8 +86,8 @@ pub struct TaskSpec {
     #[serde(default = "sawyer_arm_joints")]
     pub arm_joints: Vec<String>,
     /// The finger actuators `[right, left]`: right gets the grip `u3`, left `-u3`.
-    #[serde(default = "sawyer_finger_actuators")]
-    pub finger_actuators: [String; 2],
+    #[serde(default = "sawyer_fingers")]
+    pub fingers: Fingers,
     /// The hand's fixed orientation (w, x, y, z), held by the mocap.
     #[serde(default = "meta_world_hand_quat")]
     pub hand_quat: [f64; 4],
@@ -95,6 +97,12 @@ pub struct TaskSpec {
     /// Control steps that drive the hand to `hand_init` on reset.
     #[serde(default = "meta_world_settle_steps")]
     pub settle_steps: usize,
+    /// At load, set the relative pose of each weld on the hand's mocap body
+    /// to the identity, as Meta-World does: the hand's frame is held at the
+    /// mocap target. Without it, MuJoCo holds the hand at the offset it had
+    /// from the mocap body in the scene's `qpos0`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reset_weld: bool,
     /// Bodies whose geoms are obstacles: an arm contact with one is a
     /// collision, and a collision at any step fails the episode.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -103,6 +111,32 @@ pub struct TaskSpec {
     /// goalDist is reachDist (TCP to goal, the full 3-D distance).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub no_object: bool,
+}
+
+/// Where the object is measured: a site, or a body's frame origin plus an
+/// offset in world axes (Meta-World measures some objects so:
+/// `get_body_com(name) + offset`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectPoint {
+    Site(String),
+    Body { name: String, offset: [f64; 3] },
+}
+
+impl ObjectPoint {
+    pub fn site(name: &str) -> ObjectPoint {
+        ObjectPoint::Site(name.to_owned())
+    }
+}
+
+/// The two finger actuators `[right, left]`, by their names or by the
+/// joints they drive (Meta-World's actuators have no names).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fingers {
+    Actuators([String; 2]),
+    /// The actuators whose transmission is each of these joints.
+    OfJoints([String; 2]),
 }
 
 /// The Sawyer arm's joints, in state order.
@@ -125,8 +159,8 @@ fn sawyer_arm_joints() -> Vec<String> {
     SAWYER_ARM_JOINTS.map(String::from).to_vec()
 }
 
-fn sawyer_finger_actuators() -> [String; 2] {
-    ["r_close".into(), "l_close".into()]
+fn sawyer_fingers() -> Fingers {
+    Fingers::Actuators(["r_close".into(), "l_close".into()])
 }
 
 fn meta_world_hand_quat() -> [f64; 4] {
@@ -146,7 +180,7 @@ impl TaskSpec {
             name: kind.name().to_owned(),
             kind: Some(kind),
             tcp_sites: vec!["rightEndEffector".into(), "leftEndEffector".into()],
-            object_site: String::new(),
+            object: ObjectPoint::site(""),
             goal_site: "goal".into(),
             goal_axis: GoalAxis::Y,
             success_threshold: 0.0,
@@ -161,10 +195,11 @@ impl TaskSpec {
             reward_clip: true,
             horizon: 200,
             arm_joints: sawyer_arm_joints(),
-            finger_actuators: sawyer_finger_actuators(),
+            fingers: sawyer_fingers(),
             hand_quat: META_WORLD_HAND_QUAT,
             arm_init: None,
             settle_steps: META_WORLD_SETTLE_STEPS,
+            reset_weld: false,
             obstacle_bodies: Vec::new(),
             no_object: false,
         }
@@ -173,7 +208,9 @@ impl TaskSpec {
     /// Every site this task reads.
     pub fn required_sites(&self) -> Vec<&str> {
         let mut sites: Vec<&str> = self.tcp_sites.iter().map(String::as_str).collect();
-        sites.push(&self.object_site);
+        if let ObjectPoint::Site(site) = &self.object {
+            sites.push(site);
+        }
         sites.push(&self.goal_site);
         sites
     }

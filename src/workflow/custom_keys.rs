@@ -40,7 +40,7 @@ fn site() -> String {
 }
 
 /// The keys of `[task]` that only `kind = "custom"` takes, in file order.
-pub(super) const CUSTOM_KEYS: [CustomKey; 11] = [
+pub(super) const CUSTOM_KEYS: [CustomKey; 18] = [
     key(
         "tcp_sites",
         |t| t.tcp_sites.is_some(),
@@ -48,12 +48,27 @@ pub(super) const CUSTOM_KEYS: [CustomKey; 11] = [
         || "an array of site names (the TCP is their mean)".into(),
         "tcp_sites = [\"rightEndEffector\", \"leftEndEffector\"]",
     ),
+    // One of object_site and object_body is required (validate checks).
     key(
         "object_site",
         |t| t.object_site.is_some(),
-        true,
+        false,
         site,
         "object_site = \"handle\"",
+    ),
+    key(
+        "object_body",
+        |t| t.object_body.is_some(),
+        false,
+        || "a body name".into(),
+        "object_body = \"drawer_link\"",
+    ),
+    key(
+        "object_offset",
+        |t| t.object_offset.is_some(),
+        false,
+        || "an offset [x, y, z] in metres, in world axes".into(),
+        "object_offset = [0.0, -0.16, 0.05]",
     ),
     key(
         "goal_site",
@@ -87,7 +102,7 @@ pub(super) const CUSTOM_KEYS: [CustomKey; 11] = [
         "fixture_body",
         |t| t.fixture_body.is_some(),
         true,
-        || "the name of a mocap body".into(),
+        || "a body name (a mocap body or a static one)".into(),
         "fixture_body = \"drawer\"",
     ),
     key(
@@ -117,5 +132,40 @@ pub(super) const CUSTOM_KEYS: [CustomKey; 11] = [
         false,
         || "a joint position".into(),
         "object_joint_init = 0.0",
+    ),
+    key(
+        "arm_joints",
+        |t| t.arm_joints.is_some(),
+        false,
+        || "an array of the arm's 7 joint names".into(),
+        "arm_joints = [\"right_j0\", \"right_j1\", \"right_j2\", \"right_j3\", \"right_j4\", \"right_j5\", \"right_j6\"]",
+    ),
+    key(
+        "finger_actuators",
+        |t| t.finger_actuators.is_some(),
+        false,
+        || "two actuator names, [right, left]".into(),
+        "finger_actuators = [\"r_close\", \"l_close\"]",
+    ),
+    key(
+        "finger_joints",
+        |t| t.finger_joints.is_some(),
+        false,
+        || "two joint names, [right, left], each driven by an actuator".into(),
+        "finger_joints = [\"r_close\", \"l_close\"]",
+    ),
+    key(
+        "reset_weld",
+        |t| t.reset_weld.is_some(),
+        false,
+        || "true or false".into(),
+        "reset_weld = true",
+    ),
+    key(
+        "settle_steps",
+        |t| t.settle_steps.is_some(),
+        false,
+        || "a number of control steps".into(),
+        "settle_steps = 50",
     ),
 ];

@@ -176,7 +176,7 @@ pub enum WorkflowError {
     #[error("{at}: unknown {what} {name:?} in scene {}; the scene defines: {}; use one of the scene's {}", .scene.display(), list_or_none(.available), plural_of(.what))]
     UnknownName {
         at: Location,
-        /// `site`, `body` or `joint`.
+        /// `site`, `body`, `joint` or `actuator`.
         what: &'static str,
         name: String,
         scene: PathBuf,

@@ -20,6 +20,7 @@ mod explain;
 mod load;
 mod origin;
 mod schema;
+mod task;
 mod validate;
 
 pub use crate::lgc::{AfterReplay, Curvature, InitAround, InitKind, PriorKind, RampKind};

@@ -12,6 +12,7 @@ pub struct FakeScene {
     pub sites: Vec<String>,
     pub bodies: Vec<String>,
     pub joints: Vec<String>,
+    pub actuators: Vec<String>,
 }
 
 impl FakeScene {
@@ -21,6 +22,7 @@ impl FakeScene {
             sites: own(sites),
             bodies: own(bodies),
             joints: own(joints),
+            actuators: own(&["r_close", "l_close"]),
         }
     }
 
@@ -38,6 +40,7 @@ impl FakeScene {
             sites,
             bodies: Vec::new(),
             joints: Vec::new(),
+            actuators: Vec::new(),
         }
     }
 }
@@ -51,6 +54,9 @@ impl SceneInspector for FakeScene {
     }
     fn joints(&self, _: &Path) -> Result<Vec<String>, String> {
         Ok(self.joints.clone())
+    }
+    fn actuators(&self, _: &Path) -> Result<Vec<String>, String> {
+        Ok(self.actuators.clone())
     }
 }
 

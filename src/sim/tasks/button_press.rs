@@ -2,7 +2,7 @@
 //! The task's whole definition: its spec (Meta-World v1, `docs/tasks.md`)
 //! and its scripted expert's route.
 
-use super::super::task::TaskSpec;
+use super::super::task::{ObjectPoint, TaskSpec};
 use crate::types::Feedback;
 
 /// The name workflows and the CLI use.
@@ -15,7 +15,7 @@ pub fn spec(base: TaskSpec) -> TaskSpec {
     // v1: reachDist uses the left fingertip only; pressDist is along y.
     TaskSpec {
         tcp_sites: vec!["leftEndEffector".into()],
-        object_site: "buttonStart".into(),
+        object: ObjectPoint::site("buttonStart"),
         goal_site: "hole".into(),
         success_threshold: 0.02,
         fixture_body: Some("box".into()),

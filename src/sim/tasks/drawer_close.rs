@@ -3,7 +3,7 @@
 //! and its scripted expert's route.
 
 use super::super::expert::LEFT_FINGER_OFFSET_Y;
-use super::super::task::TaskSpec;
+use super::super::task::{ObjectPoint, TaskSpec};
 use crate::types::Feedback;
 
 /// The name workflows and the CLI use.
@@ -15,7 +15,7 @@ pub const SCENE: &str = "drawer_close.xml";
 pub fn spec(base: TaskSpec) -> TaskSpec {
     // v1: the drawer starts fully open (q = -0.2); closing is +y.
     TaskSpec {
-        object_site: "handle".into(),
+        object: ObjectPoint::site("handle"),
         success_threshold: 0.06,
         fixture_body: Some("drawer".into()),
         object_low: [-0.1, 0.9, 0.04],

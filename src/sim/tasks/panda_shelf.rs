@@ -11,7 +11,7 @@
 //! Success: the TCP within 5 cm of the goal, and no contact between the arm
 //! and the shelf or the table at any step (see `sim::env`).
 
-use super::super::task::TaskSpec;
+use super::super::task::{Fingers, ObjectPoint, TaskSpec};
 use crate::types::{Feedback, GoalAxis};
 
 /// The name workflows and the CLI use.
@@ -78,7 +78,7 @@ pub fn spec(base: TaskSpec) -> TaskSpec {
     let c = CONFIGURATIONS[0];
     TaskSpec {
         tcp_sites: vec!["tcp".into()],
-        object_site: "goal".into(),
+        object: ObjectPoint::site("goal"),
         goal_site: "goal".into(),
         goal_axis: GoalAxis::All,
         success_threshold: 0.05,
@@ -94,7 +94,7 @@ pub fn spec(base: TaskSpec) -> TaskSpec {
         reward_clip: true,
         horizon: HORIZON,
         arm_joints: ARM_JOINTS.map(String::from).to_vec(),
-        finger_actuators: ["finger_right".into(), "finger_left".into()],
+        fingers: Fingers::Actuators(["finger_right".into(), "finger_left".into()]),
         hand_quat: HAND_QUAT,
         arm_init: Some(NOMINAL_POSTURE),
         settle_steps: 60,

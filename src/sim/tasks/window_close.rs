@@ -3,7 +3,7 @@
 //! and its scripted expert's route.
 
 use super::super::expert::LEFT_FINGER_OFFSET_Y;
-use super::super::task::TaskSpec;
+use super::super::task::{ObjectPoint, TaskSpec};
 use crate::types::{Feedback, GoalAxis};
 
 /// The name workflows and the CLI use.
@@ -17,7 +17,7 @@ pub fn spec(base: TaskSpec) -> TaskSpec {
     // geometry clamps it, see docs/tasks.md); closing is -x; v1's
     // reward is not clipped at zero for this task.
     TaskSpec {
-        object_site: "handleCloseStart".into(),
+        object: ObjectPoint::site("handleCloseStart"),
         goal_axis: GoalAxis::X,
         success_threshold: 0.05,
         fixture_body: Some("window_frame".into()),
