@@ -187,7 +187,10 @@ fn every_shipped_experiment_lists_its_runs() {
         ("table1.toml", 30),
         ("table1-tuning.toml", 120),
         ("table1-crto-tuning.toml", 60),
+        ("metaworld-scenes.toml", 60),
     ];
+    // metaworld-scenes names Meta-World's own scene files.
+    common::metaworld_assets();
     let mut seen = 0;
     for entry in std::fs::read_dir(repo("workflows/experiments")).unwrap() {
         let path = entry.unwrap().path();

@@ -102,3 +102,22 @@ pub fn sweep_run_dir(folder: &Path) -> PathBuf {
     assert_eq!(dirs.len(), 1, "{dirs:?}");
     dirs.pop().unwrap()
 }
+
+/// Meta-World 3.1.1's assets folder (`.venv/metaworld-assets`), installed
+/// by `scripts/metaworld.sh` once per test binary (pip --no-deps, from PyPI).
+pub fn metaworld_assets() -> &'static Path {
+    static ASSETS: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    ASSETS.get_or_init(|| {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let out = Command::new("bash")
+            .arg(repo.join("scripts/metaworld.sh"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "scripts/metaworld.sh failed (it needs python3-venv and PyPI):\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        repo.join(String::from_utf8_lossy(&out.stdout).trim())
+    })
+}
