@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use crto::lgc::{EtaSearchConfig, IterationTimings, Lgc, LgcConfig, lqr};
+use crto::runner::checkpoint;
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
@@ -88,5 +89,30 @@ fn main() {
         "  per η round: backward pass {:.3} ms, forward pass + KL {:.3} ms",
         ms(backward),
         ms(forward)
+    );
+
+    // The checkpoint of this state (`runner::checkpoint`): its size against
+    // the JSON of earlier builds, and the time to write and to read it.
+    let json = serde_json::to_vec(&state).expect("serialises");
+    let clock = Instant::now();
+    let bytes = checkpoint::encode(&state);
+    let encode = clock.elapsed();
+    let path = std::path::Path::new("iter-0000.ckpt");
+    let mut reads: Vec<Duration> = (0..repeats)
+        .map(|_| {
+            let clock = Instant::now();
+            let back: Lgc = checkpoint::decode(path, &bytes).expect("reads back");
+            std::hint::black_box(back);
+            clock.elapsed()
+        })
+        .collect();
+    reads.sort();
+    println!(
+        "  checkpoint: {:.2} MB (JSON {:.2} MB, {:.1}x), written in {:.1} ms, read in {:.1} ms (median of {repeats})",
+        bytes.len() as f64 / 1e6,
+        json.len() as f64 / 1e6,
+        json.len() as f64 / bytes.len() as f64,
+        ms(encode),
+        ms(reads[repeats / 2])
     );
 }

@@ -68,6 +68,7 @@ impl Error {
             Error::Run(RunFailure::Setup(RunError::Artifact(
                 ArtifactError::NotARun { .. }
                 | ArtifactError::NothingToResume { .. }
+                | ArtifactError::Checkpoint { .. }
                 | ArtifactError::Locked { .. },
             ))) => 2,
             Error::Run(_) => 1,

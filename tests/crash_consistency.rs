@@ -320,7 +320,7 @@ fn a_full_disk_fails_naming_the_file_and_leaves_every_line_whole() {
     let whole_rows = read(&run_dir(whole_out.path()).join("iterations.csv"));
     // Sizes that run out during row 0's lines, at the first checkpoint, and
     // in later rows.
-    let sizes_kib = [40u64, 300, 1500, 3000, 5000, 7000];
+    let sizes_kib = [40u64, 300, 800, 1300, 1900, 2500];
     let mount = tempfile::tempdir().unwrap();
     let mounted = |kib: u64| {
         std::process::Command::new("mount")

@@ -59,7 +59,8 @@ fn assert_run_dir_parses(dir: &Path) {
     }
     for entry in std::fs::read_dir(dir.join("checkpoint")).unwrap() {
         let path = entry.unwrap().path();
-        serde_json::from_str::<Value>(&read(&path))
+        let bytes = std::fs::read(&path).unwrap();
+        crto::runner::checkpoint::decode::<crto::runner::lgc_phase::Checkpoint>(&path, &bytes)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     }
     toml::from_str::<toml::Value>(&read(&dir.join("workflow.toml"))).expect("workflow.toml parses");

@@ -143,10 +143,9 @@ pub struct Lgc {
     eta: f64,
     step_mult: f64,
     iteration: usize,
-    /// the model fitted at the previous iteration and the controller that drew its samples
+    /// the model fitted at the latest iteration and the controller that drew
+    /// its samples: the next iteration's step adaptation compares against them
     previous: Option<(FittedModel, LinearGaussianController)>,
-    /// the model fitted at the latest iteration
-    latest: Option<FittedModel>,
 }
 
 impl Lgc {
@@ -164,7 +163,6 @@ impl Lgc {
             step_mult: 1.0,
             iteration: 0,
             previous: None,
-            latest: None,
             config,
             cost,
             controller,
@@ -200,7 +198,7 @@ impl Lgc {
 
     /// The dynamics, initial state and cost model fitted at the latest iteration.
     pub fn latest_model(&self) -> Option<&FittedModel> {
-        self.latest.as_ref()
+        self.previous.as_ref().map(|(model, _)| model)
     }
 
     pub fn prior(&self) -> &GmmPrior {
@@ -379,8 +377,7 @@ impl Lgc {
             timings,
         };
         let sampler = std::mem::replace(&mut self.controller, outcome.controller);
-        self.previous = Some((model.clone(), sampler));
-        self.latest = Some(model);
+        self.previous = Some((model, sampler));
         self.prior = prior;
         self.eta = outcome.eta;
         self.step_mult = step_mult;

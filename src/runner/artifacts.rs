@@ -10,7 +10,8 @@
 //!   iterations.csv       one row of IterationMetrics per row k = 0..=lqr.iterations (reproducible)
 //!   timings.csv          the wall time of each row, split
 //!   controller.json      the latest controller
-//!   checkpoint/iter-NNNN.json   optimiser state after row NNNN's update (for --resume)
+//!   checkpoint/iter-NNNN.ckpt   optimiser state after row NNNN's update (for --resume;
+//!                               binary, checked: `super::checkpoint`)
 //!   summary.json         the outcome (rewritten at the end)
 //!   run.json             provenance: command line, overrides, versions, host
 //!   run.lock             while a process writes the directory: its pid and host
@@ -32,6 +33,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint;
 use super::events::{IterationMetrics, RunEvent};
 use super::failpoint;
 use super::lock::RunLock;
@@ -53,6 +55,12 @@ pub enum ArtifactError {
     NothingToResume { path: PathBuf },
     #[error("cannot read {}: {message}", path.display())]
     Corrupt { path: PathBuf, message: String },
+    #[error(
+        "cannot resume from {}: {problem}; start a new run, or resume with the crto that wrote \
+         it (run.json names its version)",
+        path.display()
+    )]
+    Checkpoint { path: PathBuf, problem: String },
     #[error(
         "{} is being written by {holder}; wait for that run to end or stop it. If that process \
          is gone (it ran on another host, or the file was copied), remove {}",
@@ -302,13 +310,17 @@ impl RunDir {
         iteration: usize,
         value: &impl Serialize,
     ) -> Result<(), ArtifactError> {
-        let text = serde_json::to_string(value).expect("checkpoints serialise");
+        let bytes = checkpoint::encode(value);
         let dir = self.root.join(CHECKPOINT_DIR);
-        write_atomic(&dir.join(checkpoint_name(iteration)), text.as_bytes())?;
+        write_atomic(&dir.join(checkpoint_name(iteration)), &bytes)?;
         for earlier in 0..iteration {
-            let old = dir.join(checkpoint_name(earlier));
-            if old.exists() {
-                fs::remove_file(&old).map_err(io("remove", &old))?;
+            for old in [
+                dir.join(checkpoint_name(earlier)),
+                dir.join(legacy_checkpoint_name(earlier)),
+            ] {
+                if old.exists() {
+                    fs::remove_file(&old).map_err(io("remove", &old))?;
+                }
             }
         }
         Ok(())
@@ -316,6 +328,11 @@ impl RunDir {
 }
 
 pub(super) fn checkpoint_name(iteration: usize) -> String {
+    format!("iter-{iteration:04}.{}", checkpoint::EXTENSION)
+}
+
+/// The JSON checkpoints of older builds, still read by `--resume`.
+pub(super) fn legacy_checkpoint_name(iteration: usize) -> String {
     format!("iter-{iteration:04}.json")
 }
 

@@ -9,6 +9,7 @@
 
 pub mod agent;
 pub mod artifacts;
+pub mod checkpoint;
 pub mod control;
 pub mod crto;
 pub mod demos;

@@ -16,6 +16,7 @@ use super::artifacts::{
     self, ArtifactError, CHECKPOINT_DIR, EVENTS_FILE, ITERATIONS_FILE, SUMMARY_FILE, TIMINGS_FILE,
     WORKFLOW_FILE, io,
 };
+use super::checkpoint;
 use super::events::{IterationMetrics, RunEvent, RunSummary};
 use crate::workflow::Workflow;
 
@@ -161,14 +162,32 @@ impl RunFiles {
             .ok_or_else(|| ArtifactError::NothingToResume {
                 path: self.root.clone(),
             })?;
-        Ok((n, read_json(&dir.join(artifacts::checkpoint_name(n)))?))
+        let binary = dir.join(artifacts::checkpoint_name(n));
+        if !binary.exists() {
+            // Written by a build from before binary checkpoints.
+            return Ok((
+                n,
+                read_json(&dir.join(artifacts::legacy_checkpoint_name(n)))?,
+            ));
+        }
+        let started = std::time::Instant::now();
+        let bytes = fs::read(&binary).map_err(io("read", &binary))?;
+        let value = checkpoint::decode(&binary, &bytes)?;
+        tracing::info!(
+            "read checkpoint {} ({} bytes) in {:.1} ms",
+            binary.display(),
+            bytes.len(),
+            started.elapsed().as_secs_f64() * 1e3
+        );
+        Ok((n, value))
     }
 }
 
 fn checkpoint_iteration(name: &str) -> Option<usize> {
-    name.strip_prefix("iter-")
-        .and_then(|s| s.strip_suffix(".json"))
-        .and_then(|s| s.parse::<usize>().ok())
+    let stem = name.strip_prefix("iter-")?;
+    let stem = (stem.strip_suffix(&format!(".{}", checkpoint::EXTENSION)))
+        .or_else(|| stem.strip_suffix(".json"))?;
+    stem.parse::<usize>().ok()
 }
 
 /// One line of `events.jsonl`, or `None` when it does not parse.
