@@ -5,6 +5,9 @@
 //! drive the same hand targets and finger controls through 200-step episodes
 //! and reset the same way, so they simulate the same physics.
 //!
+//! Then the sampler's batch of rollouts at `run.threads` 1 and 2, and the
+//! speed-up (the LQR loop's rollouts run in parallel on its rayon pool).
+//!
 //! `cargo bench --bench sim`
 
 use std::hint::black_box;
@@ -12,6 +15,8 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use crto::runner::control::Control;
+use crto::runner::rollout::{Policy, Sampler, State};
 use crto::sim::{Action, Data, Env, FRAME_SKIP, Model, ObjKind, RESET_SETTLE_STEPS, TaskKind};
 
 const EPISODES: usize = 20;
@@ -110,7 +115,13 @@ fn main() {
         "{:<14} {:>14} {:>16} {:>10}",
         "scene", "env steps/s", "mj_step/s", "overhead"
     );
-    for kind in TaskKind::ALL {
+    // The raw loop replays the Meta-World reset (10 settle steps, the
+    // Sawyer's r_close/l_close); panda-shelf's sets the arm's posture and
+    // settles 60 steps with other actuators, so it is not compared.
+    for kind in TaskKind::ALL
+        .into_iter()
+        .filter(|k| *k != TaskKind::PandaShelf)
+    {
         let model =
             Arc::new(Model::from_xml(scenes.join(kind.scene_file())).expect("scene compiles"));
         let mut env = Env::new(model.clone(), kind.spec()).expect("scene has the task's parts");
@@ -135,4 +146,62 @@ fn main() {
             100.0 * (env_s / raw_s - 1.0)
         );
     }
+    sampler_scaling(&scenes);
+}
+
+/// A fixed open-loop route plus a little of the rollout's noise.
+struct Route;
+
+impl Policy for Route {
+    fn act(&self, t: usize, _x: &State, noise: &[f64; 4]) -> Action {
+        let a = action(t);
+        std::array::from_fn(|i| a[i] + 0.1 * noise[i])
+    }
+}
+
+fn sampler_scaling(scenes: &Path) {
+    const ROLLOUTS: usize = 10;
+    let kind = TaskKind::ButtonPress;
+    let model = Arc::new(Model::from_xml(scenes.join(kind.scene_file())).expect("scene compiles"));
+    let samplers: Vec<Sampler> = [1, 2]
+        .map(|threads| Sampler::new(model.clone(), kind.spec(), 1, threads).expect("binds"))
+        .into();
+    let seeds: Vec<u64> = (0..ROLLOUTS as u64).collect();
+    let control = Control::new();
+    let mut times = vec![Vec::new(); samplers.len()];
+    let mut first: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..5 {
+        for (sampler, times) in samplers.iter().zip(&mut times) {
+            let start = Instant::now();
+            let batch = sampler.sample(&Route, &seeds, &control).expect("stable");
+            times.push(start.elapsed().as_secs_f64());
+            let last: Vec<f64> = batch
+                .iter()
+                .map(|r| {
+                    r.as_ref()
+                        .expect("not stopped")
+                        .feedback
+                        .last()
+                        .unwrap()
+                        .goal_dist
+                })
+                .collect();
+            if first.len() < samplers.len() {
+                first.push(last);
+            }
+        }
+    }
+    assert_eq!(
+        first[0], first[1],
+        "the thread count must not change a rollout"
+    );
+    let medians: Vec<f64> = times.into_iter().map(median).collect();
+    println!(
+        "\nsampler, {ROLLOUTS} rollouts of {} steps on {}: 1 thread {:.1} ms, 2 threads {:.1} ms, speed-up {:.2}x",
+        kind.spec().horizon,
+        kind.name(),
+        medians[0] * 1e3,
+        medians[1] * 1e3,
+        medians[0] / medians[1]
+    );
 }
