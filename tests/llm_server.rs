@@ -137,6 +137,22 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
                 "step {i}: {uncached} uncached prompt tokens"
             );
         }
+        // llama.cpp's own account of the call, recorded as it sent it.
+        let t = &r["timings"];
+        assert!(t["predicted_n"].as_u64().unwrap() > 0, "step {i}: {t}");
+        assert!(
+            t["predicted_per_token_ms"].as_f64().unwrap() > 0.0,
+            "step {i}: {t}"
+        );
+        assert!(t["prompt_ms"].as_f64().unwrap() > 0.0, "step {i}: {t}");
+        let evaluated = t["prompt_n"].as_u64().unwrap();
+        assert!(evaluated >= 1, "step {i}: {t}");
+        if i > 0 {
+            assert!(
+                evaluated < 400,
+                "step {i}: {evaluated} prompt tokens evaluated"
+            );
+        }
     }
     assert!(
         cached_after_first > 0,
@@ -145,6 +161,10 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert_eq!(events.matches("\"type\":\"llm_replied\"").count(), 20);
     assert_no_secret(&dir);
+    // `crto plot` draws the timings.
+    let plot = common::crto().arg("plot").arg(&dir).output().unwrap();
+    assert_ok(&plot);
+    assert!(dir.join("plots/llm.png").is_file(), "no llm.png");
 
     // Replay: the same LLM phase again from llm.jsonl, without the network.
     let again = tempfile::tempdir().unwrap();
@@ -175,7 +195,10 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
         "the replay took other actions"
     );
     let actions = |rs: &[Value]| rs.iter().map(|r| r["action"].clone()).collect::<Vec<_>>();
-    assert_eq!(actions(&records), actions(&self::records(&replayed)));
+    let replayed_records = self::records(&replayed);
+    assert_eq!(actions(&records), actions(&replayed_records));
+    // No server worked on a replayed reply: it has no timings.
+    assert!(replayed_records.iter().all(|r| r.get("timings").is_none()));
 }
 
 #[test]

@@ -32,11 +32,25 @@ pub struct Usage {
     pub completion_tokens: Option<u64>,
 }
 
+/// Where a call's time went, as llama.cpp's server reports it (its
+/// `timings` object; other servers send none).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ServerTimings {
+    /// Prompt tokens evaluated (those not served from the prefix cache).
+    pub prompt_n: u64,
+    pub prompt_ms: f64,
+    /// Tokens generated.
+    pub predicted_n: u64,
+    pub predicted_ms: f64,
+    pub predicted_per_token_ms: f64,
+}
+
 /// One reply.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChatReply {
     pub text: String,
     pub usage: Usage,
+    pub timings: Option<ServerTimings>,
 }
 
 /// Messages in, reply and tokens out. Transport trouble is an `LlmError`
@@ -103,6 +117,7 @@ impl ChatBackend for StillBackend {
         Ok(ChatReply {
             text: super::prompt::action_message(&[0.0; 4]),
             usage: Usage::default(),
+            timings: None,
         })
     }
 }
@@ -156,6 +171,8 @@ impl ChatBackend for ReplayBackend {
                 cached_tokens: rec.cached_tokens,
                 completion_tokens: rec.completion_tokens,
             },
+            // No server worked on a replayed reply.
+            timings: None,
         })
     }
 }

@@ -3,7 +3,7 @@
 
 use serde_json::Value;
 
-use super::backend::{ChatReply, Usage};
+use super::backend::{ChatReply, ServerTimings, Usage};
 
 /// Whether a 400 says the prompt is longer than the model's context, in the
 /// words of llama.cpp (`exceed_context_size_error`), OpenAI
@@ -61,9 +61,20 @@ pub fn parse_completion(body: &str) -> Result<ChatReply, String> {
             .or_else(|| u("/timings/cache_n")),
         completion_tokens: u("/usage/completion_tokens"),
     };
+    let f = |p: &str| v.pointer(p).and_then(Value::as_f64);
+    let timings = (|| {
+        Some(ServerTimings {
+            prompt_n: u("/timings/prompt_n")?,
+            prompt_ms: f("/timings/prompt_ms")?,
+            predicted_n: u("/timings/predicted_n")?,
+            predicted_ms: f("/timings/predicted_ms")?,
+            predicted_per_token_ms: f("/timings/predicted_per_token_ms")?,
+        })
+    })();
     Ok(ChatReply {
         text: text.to_owned(),
         usage,
+        timings,
     })
 }
 
@@ -87,11 +98,24 @@ mod tests {
                 completion_tokens: Some(9)
             }
         );
+        assert_eq!(r.timings, None, "an OpenAI body has no timings");
         let r = parse_completion(
-            r#"{"choices":[{"message":{"content":"x"}}],"usage":{"prompt_tokens":5,"completion_tokens":1},"timings":{"cache_n":4}}"#,
+            r#"{"choices":[{"message":{"content":"x"}}],"usage":{"prompt_tokens":5,"completion_tokens":1},
+               "timings":{"cache_n":4,"prompt_n":1,"prompt_ms":12.5,"prompt_per_token_ms":12.5,
+                          "predicted_n":1,"predicted_ms":8.25,"predicted_per_token_ms":8.25}}"#,
         )
         .unwrap();
         assert_eq!(r.usage.cached_tokens, Some(4));
+        assert_eq!(
+            r.timings,
+            Some(ServerTimings {
+                prompt_n: 1,
+                prompt_ms: 12.5,
+                predicted_n: 1,
+                predicted_ms: 8.25,
+                predicted_per_token_ms: 8.25
+            })
+        );
         assert_eq!(
             parse_completion(r#"{"choices":[]}"#).unwrap_err(),
             "`choices` is empty"

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::LlmError;
-use super::backend::{ChatBackend, ChatContext};
+use super::backend::{ChatBackend, ChatContext, ServerTimings};
 use super::parse::{ParseIssue, ParseOutcome, parse_reply};
 use super::prompt::{Conversation, Message, feedback_message};
 use crate::types::{Action, Feedback};
@@ -61,6 +61,9 @@ pub struct ExchangeRecord {
     pub prompt_tokens: Option<u64>,
     pub cached_tokens: Option<u64>,
     pub completion_tokens: Option<u64>,
+    /// Where the server spent the call (llama.cpp's `timings`), when it says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timings: Option<ServerTimings>,
 }
 
 /// A step's result: the action to apply and every attempt.
@@ -160,6 +163,7 @@ impl LlmSession {
                 prompt_tokens: reply.usage.prompt_tokens,
                 cached_tokens: reply.usage.cached_tokens,
                 completion_tokens: reply.usage.completion_tokens,
+                timings: reply.timings,
             });
             match (&parse, action) {
                 (ParseResult::Rejected { issue }, _) => {
@@ -230,6 +234,7 @@ mod tests {
                     cached_tokens: Some(4),
                     completion_tokens: Some(3),
                 },
+                timings: None,
             })
         }
     }

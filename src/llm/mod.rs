@@ -25,7 +25,9 @@ pub mod parse;
 pub mod prompt;
 mod setup;
 
-pub use backend::{ChatBackend, ChatContext, ChatReply, ReplayBackend, StillBackend, Usage};
+pub use backend::{
+    ChatBackend, ChatContext, ChatReply, ReplayBackend, ServerTimings, StillBackend, Usage,
+};
 pub use client::{
     ACTION_GRAMMAR, Cancel, ClientConfig, MAX_RETRY_WAIT, OpenAiClient, Secret, action_json_schema,
     check_base_url,

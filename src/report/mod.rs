@@ -9,6 +9,7 @@ mod compare_pool;
 mod compare_table;
 pub mod figure;
 pub mod headless;
+pub mod llm_timings;
 mod overlay;
 pub mod plot;
 pub mod runs;

@@ -9,6 +9,10 @@
 //!   `goal_dist_last` and `success_any` against the row k (LGC updates;
 //!   row 0 is before any update, the last row the final controller).
 //!
+//! - `llm.png` / `llm.svg` (a run whose LLM server reports llama.cpp's
+//!   `timings`): per LLM call, the prompt tokens evaluated, the prompt's
+//!   time and the time per generated token (`super::llm_timings`).
+//!
 //! A run that did not finish is drawn with what it has, and its titles say
 //! so ("partial: 2 of 11 rows").
 //!
@@ -123,6 +127,9 @@ pub fn figures(run: &RunData) -> Vec<(&'static str, Figure)> {
     }
     if let Some(f) = iterations_figure(run) {
         out.push((ITERATIONS_STEM, f));
+    }
+    if let Some(f) = super::llm_timings::llm_figure(run) {
+        out.push((super::llm_timings::LLM_STEM, f));
     }
     out
 }

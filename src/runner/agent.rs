@@ -55,6 +55,7 @@ impl ChatBackend for ScriptedBackend {
         Ok(ChatReply {
             text: prompt::action_message(&expert_action(self.task, &feedback)),
             usage: Usage::default(),
+            timings: None,
         })
     }
 }

@@ -119,6 +119,7 @@ impl ChatBackend for FeedbackBackend {
         Ok(ChatReply {
             text: action_message(&feedback_action(messages)),
             usage: Usage::default(),
+            timings: None,
         })
     }
 }
