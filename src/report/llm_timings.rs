@@ -36,6 +36,9 @@ pub fn read_timings(run_dir: &Path) -> Vec<(usize, u32, ServerTimings)> {
         .collect()
 }
 
+/// A panel's name, unit and value.
+type Quantity = (&'static str, &'static str, fn(&ServerTimings) -> f64);
+
 /// The figure, when the run's LLM calls carry timings.
 pub fn llm_figure(run: &RunData) -> Option<Figure> {
     let timings = read_timings(&run.dir);
@@ -44,7 +47,7 @@ pub fn llm_figure(run: &RunData) -> Option<Figure> {
     }
     // A repaired step's attempts sit side by side: x = step + attempt / 10.
     let x = |step: usize, attempt: u32| step as f64 + 0.1 * f64::from(attempt);
-    let quantities: [(&str, &str, fn(&ServerTimings) -> f64); 3] = [
+    let quantities: [Quantity; 3] = [
         ("prompt tokens evaluated", "tokens", |t| t.prompt_n as f64),
         ("prompt evaluation", "ms", |t| t.prompt_ms),
         ("generation", "ms per token", |t| t.predicted_per_token_ms),

@@ -240,16 +240,15 @@ mod tests {
         let out = tempfile::tempdir().unwrap();
         let mut dir = RunDir::create(out.path(), "t", 3, WORKFLOW).unwrap();
         dir.append_event(&started()).unwrap();
-        for k in [2, 10, 9] {
-            dir.write_checkpoint(k, &serde_json::json!({ "iteration": k }))
-                .unwrap();
+        for k in [2usize, 10, 9] {
+            dir.write_checkpoint(k, &k).unwrap();
         }
         let files = RunFiles::new(dir.root());
         assert!(files.is_run_dir());
         // Each checkpoint removes the earlier ones; 9 was written after 10.
         assert_eq!(files.checkpoints(), [9, 10]);
-        let (k, value): (usize, serde_json::Value) = files.latest_checkpoint().unwrap();
-        assert_eq!((k, value["iteration"].as_u64()), (10, Some(10)));
+        let (k, value): (usize, usize) = files.latest_checkpoint().unwrap();
+        assert_eq!((k, value), (10, 10));
 
         let workflow = files.workflow().unwrap();
         assert_eq!((workflow.method, workflow.seed), (Method::Lgc, 3));
