@@ -12,14 +12,7 @@ use sha2::{Digest, Sha256};
 mod common;
 use common::crto;
 
-const SHORT: [&str; 6] = [
-    "--set",
-    "task.horizon=40",
-    "--set",
-    "lqr.iterations=3",
-    "--set",
-    "lqr.samples=3",
-];
+const SHORT: [&str; 6] = common::SHORT_RUN;
 
 /// The sha256 of the optimiser state of the short run's last checkpoint,
 /// serialised as the payload is before compression: its layout, not

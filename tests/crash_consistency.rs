@@ -22,14 +22,7 @@ const POINTS: [&str; 4] = [
     "after-checkpoint",
 ];
 
-const SHORT: [&str; 6] = [
-    "--set",
-    "task.horizon=40",
-    "--set",
-    "lqr.iterations=3",
-    "--set",
-    "lqr.samples=3",
-];
+const SHORT: [&str; 6] = common::SHORT_RUN;
 
 fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))

@@ -16,28 +16,9 @@ mod common;
 #[path = "common/workflow.rs"]
 mod fake;
 
-/// crto's drawer-close task, spelled out as a custom task.
-const DRAWER: &str = r#"name = "d"
-method = "lgc"
-
-[task]
-kind = "custom"
-scene = "drawer_close.xml"
-tcp_sites = ["rightEndEffector", "leftEndEffector"]
-object_site = "handle"
-goal_site = "goal"
-goal_axis = "y"
-success_threshold = 0.06
-hand_init = [0.0, 0.6, 0.2]
-fixture_body = "drawer"
-object_low = [-0.1, 0.9, 0.04]
-object_high = [0.1, 0.9, 0.04]
-object_joint = "goal_slidey"
-object_joint_init = -0.2
-"#;
-
 /// The shipped scenes in a temporary folder, with `edit` applied to `file`,
-/// and the workflow `DRAWER + extra` beside them as `w.toml`.
+/// and beside them as `w.toml` crto's drawer-close task spelled out as a
+/// custom task (the workflow tests' `CUSTOM`) with `extra` keys in `[task]`.
 struct Project {
     dir: tempfile::TempDir,
 }
@@ -55,7 +36,8 @@ impl Project {
                 std::fs::write(dir.path().join(name), text).unwrap();
             }
         }
-        let text = DRAWER.replace("\n[task]\n", &format!("\n[task]\n{extra}"));
+        let text = (fake::CUSTOM.replace("scene = \"scene.xml\"", "scene = \"drawer_close.xml\""))
+            .replace("\n[task]\n", &format!("\n[task]\n{extra}"));
         std::fs::write(dir.path().join("w.toml"), text).unwrap();
         Project { dir }
     }

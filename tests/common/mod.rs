@@ -121,3 +121,13 @@ pub fn metaworld_assets() -> &'static Path {
         repo.join(String::from_utf8_lossy(&out.stdout).trim())
     })
 }
+
+/// A short LGC run for the checkpoint tests: 40 steps, 3 updates of 3 rollouts.
+pub const SHORT_RUN: [&str; 6] = [
+    "--set",
+    "task.horizon=40",
+    "--set",
+    "lqr.iterations=3",
+    "--set",
+    "lqr.samples=3",
+];
