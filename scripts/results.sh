@@ -9,6 +9,7 @@
 #   prior (lqr.llm_prior_weight);
 # - Fig. 3: LCCT on button-press for 20 steps, the three providers;
 # - Table I: panda-shelf, LGC and CRTO with the two stand-ins;
+# - LGC on Meta-World's own scene files next to crto's scenes;
 # - the README's films of CRTO's final controller (docs/media/).
 # The runs go to runs/results/ (RESULTS_RUNS to change it); a second start
 # skips the runs already completed. On 2 cores: about 25 minutes without
@@ -38,6 +39,11 @@ done
 "$crto" compare "$runs/table1-tuning" --by cost.w_collision --out "$out/table1-tuning"
 "$crto" compare "$runs/table1-crto-tuning" --by lqr.init_around --out "$out/table1-crto-tuning"
 "$crto" compare "$runs/table1" --out "$out/table1"
+# LGC on crto's scenes and on Meta-World 3.1.1's own files (custom tasks,
+# evaluation seeds 101-110).
+bash scripts/metaworld.sh >/dev/null
+"$crto" sweep workflows/experiments/metaworld-scenes.toml --jobs 2 --out "$runs/metaworld-scenes"
+"$crto" compare "$runs/metaworld-scenes" --by task.scene --out "$out/metaworld-scenes"
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 
