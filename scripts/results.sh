@@ -43,7 +43,7 @@ done
 # evaluation seeds 101-110).
 bash scripts/metaworld.sh >/dev/null
 "$crto" sweep workflows/experiments/metaworld-scenes.toml --jobs 2 --out "$runs/metaworld-scenes"
-"$crto" compare "$runs/metaworld-scenes" --by task.scene --out "$out/metaworld-scenes"
+"$crto" compare "$runs/metaworld-scenes" --out "$out/metaworld-scenes"
 # LGC alone and CRTO with the local LLM server.
 bash scripts/llm-server.sh with "$crto" sweep workflows/experiments/fig4.toml --out "$runs/fig4"
 

@@ -98,6 +98,25 @@ fn lgc_reaches_success_on_each_of_meta_worlds_own_scenes() {
         );
     }
     println!("{}", report.join("\n"));
+    // crto compare knows a custom task by its scene: three tasks, not one
+    // group of unlike runs.
+    let compare = common::crto()
+        .arg("compare")
+        .arg(out.path())
+        .arg("--out")
+        .arg(out.path().join("compare"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&compare.stdout);
+    assert!(
+        compare.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compare.stderr)
+    );
+    for (_, file) in TASKS {
+        let task = format!("| custom: {} | lgc |", file.trim_end_matches(".xml"));
+        assert!(stdout.contains(&task), "no {task:?} in:\n{stdout}");
+    }
 }
 
 #[test]

@@ -232,6 +232,15 @@ impl RunData {
         let task = task
             .or_else(|| started.map(|s| s.task.clone()))
             .unwrap_or_else(|| "unknown-task".to_owned());
+        // A custom task is known by its scene: `custom: sawyer_drawer`.
+        let scene = (workflow.get("task").and_then(|t| t.get("scene")))
+            .and_then(|s| s.as_str())
+            .and_then(|s| Path::new(s).file_stem())
+            .map(|s| s.to_string_lossy().into_owned());
+        let task = match scene {
+            Some(scene) if task == "custom" => format!("custom: {scene}"),
+            _ => task,
+        };
         let seed = workflow
             .get("seed")
             .and_then(|s| s.as_integer())
