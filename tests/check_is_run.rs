@@ -210,20 +210,6 @@ fn an_unknown_crto_variable_says_how_to_unset_it() {
     assert!(text.contains("unset CRTO_NOT_A_KEY"), "{text}");
 }
 
-/// The shipped scenes copied into `dir`, with `edit` applied to `file`.
-fn edited_scenes(dir: &Path, file: &str, edit: impl Fn(String) -> String) {
-    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    for entry in std::fs::read_dir(&scenes).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "xml") {
-            let text = std::fs::read_to_string(&path).unwrap();
-            let name = path.file_name().unwrap().to_str().unwrap();
-            let text = if name == file { edit(text) } else { text };
-            std::fs::write(dir.join(name), text).unwrap();
-        }
-    }
-}
-
 #[test]
 fn unnamed_finger_actuators_fail_check() {
     // (A fixture that is not a mocap body is placed through the model, not
@@ -231,7 +217,7 @@ fn unnamed_finger_actuators_fail_check() {
     let repo = env!("CARGO_MANIFEST_DIR");
     let workflow = format!("{repo}/workflows/button-press-lgc.toml");
     let dir = tempfile::tempdir().unwrap();
-    edited_scenes(dir.path(), "sawyer.xml", |t| {
+    common::edited_scenes(dir.path(), "sawyer.xml", |t| {
         t.replace(r#"<position name="r_close" "#, "<position ")
     });
     let scene = format!(

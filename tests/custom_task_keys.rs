@@ -5,7 +5,7 @@
 //! does with it on a real scene (crto's own, edited the way such files
 //! differ), and the exit-2 message when it names what the scene lacks.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use crto::runner::plan::task_spec;
@@ -26,16 +26,7 @@ struct Project {
 impl Project {
     fn new(file: &str, edit: impl Fn(&str) -> String, extra: &str) -> Project {
         let dir = tempfile::tempdir().unwrap();
-        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-        for entry in std::fs::read_dir(&scenes).unwrap() {
-            let path = entry.unwrap().path();
-            if path.extension().is_some_and(|e| e == "xml") {
-                let text = std::fs::read_to_string(&path).unwrap();
-                let name = path.file_name().unwrap().to_str().unwrap();
-                let text = if name == file { edit(&text) } else { text };
-                std::fs::write(dir.path().join(name), text).unwrap();
-            }
-        }
+        common::edited_scenes(dir.path(), file, edit);
         let text = (fake::CUSTOM.replace("scene = \"scene.xml\"", "scene = \"drawer_close.xml\""))
             .replace("\n[task]\n", &format!("\n[task]\n{extra}"));
         std::fs::write(dir.path().join("w.toml"), text).unwrap();

@@ -131,3 +131,17 @@ pub const SHORT_RUN: [&str; 6] = [
     "--set",
     "lqr.samples=3",
 ];
+
+/// The shipped scenes copied into `dir`, with `edit` applied to `file`'s text.
+pub fn edited_scenes(dir: &Path, file: &str, edit: impl Fn(&str) -> String) {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    for entry in std::fs::read_dir(&scenes).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "xml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let name = path.file_name().unwrap().to_str().unwrap();
+            let text = if name == file { edit(&text) } else { text };
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+    }
+}
