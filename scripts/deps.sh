@@ -9,8 +9,10 @@
 # again: it installs nothing already there.
 set -euo pipefail
 
+# Arguments are further packages a script needs (scripts/slurm/check.sh:
+# slurm-wlm munge).
 packages=(libmujoco-dev libclang-dev pkg-config python3-venv tmux
-  libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri)
+  libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri "$@")
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

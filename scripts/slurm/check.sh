@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs scripts/slurm/sweep.sbatch on a real single-node Slurm: Debian's
-# slurm-wlm and munge, started here in the foreground (munged, slurmctld -D,
-# slurmd -D) with a throwaway configuration under a temporary folder. It
+# slurm-wlm and munge (scripts/deps.sh installs them if missing), started
+# here in the foreground (munged, slurmctld -D, slurmd -D) with a throwaway
+# configuration under a temporary folder. It
 #
 #   1. submits a 4-run sweep (button-press LGC, seeds 1-4, 5 iterations) as
 #      a 2-task array and waits for both tasks;
@@ -22,18 +23,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 repo=$PWD
 
-need=(slurm-wlm munge)
-missing=()
-for p in "${need[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
-  sudo=""
-  [ "$(id -u)" = 0 ] || sudo="sudo"
-  echo "slurm-check: installing ${missing[*]}" >&2
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
-fi
+bash scripts/deps.sh slurm-wlm munge
 
 crto=${1:-}
 if [ -z "$crto" ]; then

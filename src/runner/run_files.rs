@@ -144,6 +144,8 @@ impl RunFiles {
             .filter_map(|e| checkpoint_iteration(&e.file_name().to_string_lossy()))
             .collect();
         found.sort_unstable();
+        // An iteration's .ckpt and an older build's .json count once.
+        found.dedup();
         found
     }
 
@@ -173,7 +175,7 @@ impl RunFiles {
         let started = std::time::Instant::now();
         let bytes = fs::read(&binary).map_err(io("read", &binary))?;
         let value = checkpoint::decode(&binary, &bytes)?;
-        tracing::info!(
+        tracing::debug!(
             "read checkpoint {} ({} bytes) in {:.1} ms",
             binary.display(),
             bytes.len(),

@@ -45,24 +45,22 @@ impl Checker<'_> {
                 "object_site = \"handle\"",
             ));
         }
-        for (key, other, fix) in [
+        // Keys that name one thing two ways: (key, the other key, both given, fix).
+        for (key, with, both, fix) in [
             (
                 "object_body",
+                "object_site",
                 t.object_site.is_some() && t.object_body.is_some(),
                 "the object is measured at a site or at a body, not both: remove one",
             ),
             (
                 "finger_joints",
+                "finger_actuators",
                 t.finger_actuators.is_some() && t.finger_joints.is_some(),
                 "name the finger actuators or the joints they drive, not both: remove one",
             ),
         ] {
-            if other {
-                let with = if key == "object_body" {
-                    "object_site"
-                } else {
-                    "finger_actuators"
-                };
+            if both {
                 return Err(WorkflowError::NotAllowed {
                     at: self.origins.at(&format!("task.{key}")),
                     reason: format!("together with task.{with}"),
