@@ -5,6 +5,7 @@
 //! Owns the regression only; where the prior comes from (the GMM) lives in `gmm`.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::error::LgcError;
@@ -184,21 +185,32 @@ impl LinearDynamics {
             fv: vec![DVector::zeros(nx); horizon],
             covar: vec![DMatrix::zeros(nx, nx); horizon],
         };
-        for t in 0..horizon.saturating_sub(1) {
-            let z = step_points(samples, t);
-            let StepFit { fm, fv, covar: w } =
-                fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
-            if fm
-                .iter()
-                .chain(fv.iter())
-                .chain(w.iter())
-                .any(|v| !v.is_finite())
-            {
-                return Err(LgcError::NonFiniteDynamics { step: t });
-            }
+        // Steps are independent: fitted in parallel on the current rayon pool.
+        let fits = (0..horizon.saturating_sub(1))
+            .into_par_iter()
+            .map(|t| {
+                let z = step_points(samples, t);
+                let fit = fit_step(&z, nx + nu, priors.map(|p| &p[t]), regularization, t)?;
+                let finite = fit
+                    .fm
+                    .iter()
+                    .chain(fit.fv.iter())
+                    .chain(fit.covar.iter())
+                    .all(|v| v.is_finite());
+                if finite {
+                    Ok(fit)
+                } else {
+                    Err(LgcError::NonFiniteDynamics { step: t })
+                }
+            })
+            .collect::<Vec<_>>()
+            // The first failing step in time order, whatever the threads did.
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
+        for (t, StepFit { fm, fv, covar }) in fits.into_iter().enumerate() {
             dynamics.fm[t] = fm;
             dynamics.fv[t] = fv;
-            dynamics.covar[t] = w;
+            dynamics.covar[t] = covar;
         }
         Ok(dynamics)
     }

@@ -9,16 +9,35 @@
 //! points centred near their mean and on their outer products vech(z zᵀ)
 //! (D(D+1)/2 per point, formed block by block), so that both the E-step (all
 //! Mahalanobis distances) and the M-step (all cluster moments) are matrix products.
+//!
+//! Parallel on the current rayon pool (the run's `run.threads`): the E-step
+//! over blocks of points, the M-step and the Cholesky factorisations over
+//! clusters. Each block and cluster is computed the same way on any thread and
+//! the log-likelihood is summed in point order, so results do not depend on
+//! the number of threads.
 
-use nalgebra::{DMatrix, DVector};
+use std::cell::RefCell;
+
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
 use rand_pcg::Pcg64Mcg;
 use rand_pcg::rand_core::Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::symmetrised;
 use super::error::LgcError;
 
 const LN_2PI: f64 = 1.837_877_066_409_345_3;
+
+/// Softmax of one point's log-joints in place; returns their logsumexp.
+fn softmax(col: &mut [f64]) -> f64 {
+    let max = col.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let lse = max + col.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
+    for v in col.iter_mut() {
+        *v = (*v - lse).exp();
+    }
+    lse
+}
 
 /// A mixture Σ_k π_k N(μ_k, Σ_k) over D-dimensional points.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,9 +50,11 @@ pub struct Gmm {
     pub masses: Vec<f64>,
 }
 
-/// Points per block of vech outer products: the block (D(D+1)/2 × 256, 1 MB at
-/// D = 44) stays in cache, so EM never streams all outer products from memory.
-const BLOCK: usize = 256;
+/// Points per block of vech outer products: the block (D(D+1)/2 × 128, 1 MB at
+/// D = 44) stays in a core's L2 cache beside the gemm's packed copy of it, so EM
+/// never streams all outer products from memory. Blocks are the unit of the
+/// E-step's parallelism (128 was the fastest of 32-512 on the golden problem).
+const BLOCK: usize = 128;
 
 /// Points prepared for batched EM: centred coordinates; the outer products
 /// vech((z_i − c)(z_i − c)ᵀ) are formed block by block when needed.
@@ -58,11 +79,10 @@ impl Points {
     }
 
     /// Writes vech(z_i z_iᵀ) (upper triangle, row by row) of points `start..start+len`
-    /// into the first `len` columns of `block`.
-    fn outer_block(&self, start: usize, len: usize, block: &mut DMatrix<f64>) {
+    /// as the `len` columns of `out` (column-major, D(D+1)/2 × len).
+    fn outer_block(&self, start: usize, len: usize, out: &mut [f64]) {
         let (dim, nq) = (self.dim(), self.vech_len());
         let centred = self.centred.as_slice();
-        let out = block.as_mut_slice();
         for j in 0..len {
             let c = &centred[(start + j) * dim..(start + j + 1) * dim];
             let q = &mut out[j * nq..(j + 1) * nq];
@@ -77,18 +97,6 @@ impl Points {
         }
     }
 
-    /// Runs `f(start, len, block)` over all points in blocks of [`BLOCK`].
-    fn for_each_block(&self, mut f: impl FnMut(usize, usize, &DMatrix<f64>)) {
-        let mut block = DMatrix::zeros(self.vech_len(), BLOCK.min(self.len()));
-        let mut start = 0;
-        while start < self.len() {
-            let len = BLOCK.min(self.len() - start);
-            self.outer_block(start, len, &mut block);
-            f(start, len, &block);
-            start += len;
-        }
-    }
-
     fn len(&self) -> usize {
         self.centred.ncols()
     }
@@ -98,16 +106,54 @@ impl Points {
     }
 }
 
+/// The E-step's per-cluster terms in centred coordinates:
+/// `L_ki = quad_u · vech(z zᵀ) + lin_u · z + constant_k`, where clusters with
+/// identical parameters (rebooted ones) share one density row u.
+struct Densities {
+    /// `−½ vech(P_u)` with the off-diagonal terms doubled, U × D(D+1)/2
+    quad: DMatrix<f64>,
+    /// `(P_u μ_u)ᵀ`, U × D
+    lin: DMatrix<f64>,
+    /// for each cluster k: its density row u and `−½ log|Σ| − ½ D log 2π − ½ μᵀPμ + log π_k`
+    rows: Vec<(usize, f64)>,
+}
+
+impl Densities {
+    /// `L_ki` of points `start..start + len` into `out` (K × len, column-major).
+    fn block(&self, pts: &Points, start: usize, len: usize, out: &mut [f64]) {
+        SCRATCH.with_borrow_mut(|(outer, dens)| {
+            let (nq, rows) = (pts.vech_len(), self.quad.nrows());
+            outer.resize(nq * len, 0.0);
+            dens.resize(rows * len, 0.0);
+            pts.outer_block(start, len, outer);
+            let outer = DMatrixView::from_slice(&outer[..nq * len], nq, len);
+            let mut dens = DMatrixViewMut::from_slice(&mut dens[..rows * len], rows, len);
+            dens.gemm(1.0, &self.lin, &pts.centred.columns(start, len), 0.0);
+            dens.gemm(1.0, &self.quad, &outer, 1.0);
+            let clusters = self.rows.len();
+            for (j, col) in out.chunks_exact_mut(clusters).enumerate() {
+                for (o, &(u, c)) in col.iter_mut().zip(&self.rows) {
+                    *o = dens[(u, j)] + c;
+                }
+            }
+        });
+    }
+}
+
+thread_local! {
+    /// Each thread's scratch for [`Densities::block`]: a block's outer
+    /// products and densities, kept between calls.
+    static SCRATCH: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
 impl Gmm {
     pub fn clusters(&self) -> usize {
         self.means.len()
     }
 
-    /// `L_ki = log N(z_i | μ_k, Σ_k) + log π_k` for all clusters and points, K × n:
-    /// `−½ vech-dot(P_k, z zᵀ) + (P_k μ_k)ᵀ z + const_k` in centred coordinates.
-    pub(super) fn log_joint(&self, pts: &Points) -> Result<DMatrix<f64>, LgcError> {
+    /// The E-step's terms of every cluster: one Cholesky factorisation each.
+    fn densities(&self, pts: &Points) -> Result<Densities, LgcError> {
         let (k_count, dim) = (self.clusters(), pts.dim());
-        // Clusters with identical parameters (rebooted ones) share one density row.
         let source: Vec<usize> = (0..k_count)
             .map(|k| {
                 (0..k)
@@ -116,67 +162,103 @@ impl Gmm {
             })
             .collect();
         let unique: Vec<usize> = (0..k_count).filter(|&k| source[k] == k).collect();
+        // Each distinct cluster's terms, in parallel: (vech row, P μ, constant).
+        let terms = unique
+            .par_iter()
+            .map(|&k| {
+                let chol =
+                    self.covars[k]
+                        .clone()
+                        .cholesky()
+                        .ok_or(LgcError::NotPositiveDefinite {
+                            what: "GMM cluster covariance",
+                            step: k,
+                        })?;
+                let log_det = 2.0
+                    * chol
+                        .l_dirty()
+                        .diagonal()
+                        .iter()
+                        .map(|d| d.ln())
+                        .sum::<f64>();
+                let prec = chol.inverse();
+                let mu = &self.means[k] - &pts.shift;
+                let pm = &prec * &mu;
+                let mut quad = Vec::with_capacity(pts.vech_len());
+                for a in 0..dim {
+                    quad.push(-0.5 * prec[(a, a)]);
+                    quad.extend(prec.row(a).iter().skip(a + 1).map(|p| -p));
+                }
+                let constant = -0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
+                Ok((quad, pm, constant))
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect::<Result<Vec<_>, LgcError>>()?;
         let mut quad = DMatrix::zeros(unique.len(), pts.vech_len());
         let mut lin = DMatrix::zeros(unique.len(), dim);
         let mut constant = DVector::zeros(unique.len());
-        for (u, &k) in unique.iter().enumerate() {
-            let chol = self.covars[k]
-                .clone()
-                .cholesky()
-                .ok_or(LgcError::NotPositiveDefinite {
-                    what: "GMM cluster covariance",
-                    step: k,
-                })?;
-            let log_det = 2.0
-                * chol
-                    .l_dirty()
-                    .diagonal()
-                    .iter()
-                    .map(|d| d.ln())
-                    .sum::<f64>();
-            let prec = chol.inverse();
-            let mu = &self.means[k] - &pts.shift;
-            let pm = &prec * &mu;
-            let mut r = 0;
-            for a in 0..dim {
-                for b in a..dim {
-                    quad[(u, r)] = if a == b {
-                        -0.5 * prec[(a, a)]
-                    } else {
-                        -prec[(a, b)]
-                    };
-                    r += 1;
-                }
-            }
+        for (u, (q, pm, c)) in terms.into_iter().enumerate() {
+            quad.row_mut(u).iter_mut().zip(q).for_each(|(o, q)| *o = q);
             lin.row_mut(u).copy_from(&pm.transpose());
-            constant[u] = -0.5 * log_det - 0.5 * dim as f64 * LN_2PI - 0.5 * mu.dot(&pm);
+            constant[u] = c;
         }
-        let mut dens = &lin * &pts.centred;
-        pts.for_each_block(|start, len, block| {
-            dens.columns_mut(start, len)
-                .gemm(1.0, &quad, &block.columns(0, len), 1.0);
-        });
-        let mut out = DMatrix::zeros(k_count, pts.len());
-        for (k, src) in source.iter().enumerate() {
-            let u = unique.binary_search(src).expect("every source is unique");
-            let c = constant[u] + self.masses[k].ln();
-            for (o, d) in out.row_mut(k).iter_mut().zip(dens.row(u).iter()) {
-                *o = d + c;
-            }
-        }
-        Ok(out)
+        let rows = source
+            .iter()
+            .enumerate()
+            .map(|(k, src)| {
+                let u = unique.binary_search(src).expect("every source is unique");
+                (u, constant[u] + self.masses[k].ln())
+            })
+            .collect();
+        Ok(Densities { quad, lin, rows })
+    }
+
+    /// `L_ki = log N(z_i | μ_k, Σ_k) + log π_k` for all clusters and points, K × n,
+    /// blocks of [`BLOCK`] points in parallel on the current rayon pool.
+    #[cfg(test)]
+    pub(super) fn log_joint(&self, pts: &Points) -> Result<DMatrix<f64>, LgcError> {
+        Ok(self.blocks(pts, false)?.0)
+    }
+
+    /// The E-step: responsibilities `r_ki` (K × n, each column summing to 1) and
+    /// the log-likelihood `Σ_i logsumexp_k L_ki`.
+    pub(super) fn responsibilities(&self, pts: &Points) -> Result<(DMatrix<f64>, f64), LgcError> {
+        self.blocks(pts, true)
+    }
+
+    /// Per block of points: `L` and, with `normalise`, its softmax per point.
+    /// Every block is computed the same way whatever the threads, and the
+    /// log-likelihood is summed in point order, so the result does not depend
+    /// on the number of threads.
+    fn blocks(&self, pts: &Points, normalise: bool) -> Result<(DMatrix<f64>, f64), LgcError> {
+        let d = self.densities(pts)?;
+        let clusters = self.clusters();
+        let mut out = DMatrix::zeros(clusters, pts.len());
+        let mut lse = vec![0.0; pts.len()];
+        out.as_mut_slice()
+            .par_chunks_mut(clusters * BLOCK)
+            .zip(lse.par_chunks_mut(BLOCK))
+            .enumerate()
+            .for_each(|(b, (out, lse))| {
+                d.block(pts, b * BLOCK, lse.len(), out);
+                if normalise {
+                    for (col, l) in out.chunks_exact_mut(clusters).zip(lse) {
+                        *l = softmax(col);
+                    }
+                }
+            });
+        Ok((out, lse.iter().sum()))
     }
 
     /// Softmax of each column (point) of `logp` in place; returns Σ_i logsumexp_k L_ki.
+    #[cfg(test)]
     pub(super) fn normalise(logp: &mut DMatrix<f64>) -> f64 {
-        let mut total = 0.0;
-        for mut col in logp.column_iter_mut() {
-            let max = col.max();
-            let lse = max + col.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
-            col.apply(|v| *v = (*v - lse).exp());
-            total += lse;
-        }
-        total
+        let rows = logp.nrows();
+        logp.as_mut_slice()
+            .chunks_exact_mut(rows)
+            .map(softmax)
+            .sum()
     }
 
     /// Weighted moments of one cluster, `μ = Σ_i w_i z_i` and
@@ -192,19 +274,19 @@ impl Gmm {
         reg: f64,
     ) -> (DVector<f64>, DMatrix<f64>) {
         let dim = pts.dim();
+        let centred = pts.centred.as_slice();
+        let point = |i: usize| &centred[i * dim..(i + 1) * dim];
         let kept: Vec<usize> = (0..pts.len()).filter(|&i| w[i] > cutoff).collect();
-        let mut mu = DVector::zeros(dim);
+        let mut mu = vec![0.0; dim];
         for &i in &kept {
-            mu.axpy(w[i], &pts.centred.column(i), 1.0);
+            for (m, z) in mu.iter_mut().zip(point(i)) {
+                *m += w[i] * z;
+            }
         }
         let mut y = DMatrix::zeros(dim, kept.len());
-        for (j, &i) in kept.iter().enumerate() {
+        for (col, &i) in y.as_mut_slice().chunks_exact_mut(dim).zip(&kept) {
             let root = w[i].sqrt();
-            for (o, (z, m)) in y
-                .column_mut(j)
-                .iter_mut()
-                .zip(pts.centred.column(i).iter().zip(mu.iter()))
-            {
+            for (o, (z, m)) in col.iter_mut().zip(point(i).iter().zip(&mu)) {
                 *o = (z - m) * root;
             }
         }
@@ -212,7 +294,7 @@ impl Gmm {
         for a in 0..dim {
             cov[(a, a)] += reg;
         }
-        (mu + &pts.shift, symmetrised(cov))
+        (DVector::from_vec(mu) + &pts.shift, symmetrised(cov))
     }
 
     /// Randomly assigns each point to a cluster (GPS's `np.random.randint`) and
@@ -265,30 +347,40 @@ impl Gmm {
         let (n, clusters) = (pts.len(), self.clusters());
         let mut prev_ll = f64::NEG_INFINITY;
         let mut steps = 0;
+        // Rebooted clusters all take the moments of all points: computed once.
+        let uniform = std::sync::OnceLock::new();
         for _ in 0..max_iterations {
             steps += 1;
-            let mut resp = self.log_joint(pts)?;
-            let ll = Self::normalise(&mut resp);
+            let (resp, ll) = self.responsibilities(pts)?;
             if ll < prev_ll || (ll - prev_ll).abs() < 1e-5 * prev_ll.abs() {
                 break;
             }
             prev_ll = ll;
-            // Rebooted clusters all take the moments of all points: computed once.
-            let mut uniform = None;
-            for k in 0..clusters {
-                let row: Vec<f64> = resp.row(k).iter().copied().collect();
-                let total: f64 = row.iter().sum();
-                self.masses[k] = total / n as f64;
-                (self.means[k], self.covars[k]) = if self.masses[k] < 1e-4 / clusters as f64 {
-                    uniform
-                        .get_or_insert_with(|| {
-                            Self::weighted_moments(pts, &vec![1.0 / n as f64; n], 0.0, 1e-6)
-                        })
-                        .clone()
-                } else {
-                    let w: Vec<f64> = row.iter().map(|r| r / total).collect();
-                    Self::weighted_moments(pts, &w, 1e-15, 1e-6)
-                };
+            // The M-step: each cluster's moments from its own responsibilities,
+            // clusters in parallel.
+            let updated: Vec<_> = (0..clusters)
+                .into_par_iter()
+                .map(|k| {
+                    let row: Vec<f64> = resp.row(k).iter().copied().collect();
+                    let total: f64 = row.iter().sum();
+                    let mass = total / n as f64;
+                    let moments = if mass < 1e-4 / clusters as f64 {
+                        uniform
+                            .get_or_init(|| {
+                                Self::weighted_moments(pts, &vec![1.0 / n as f64; n], 0.0, 1e-6)
+                            })
+                            .clone()
+                    } else {
+                        let w: Vec<f64> = row.iter().map(|r| r / total).collect();
+                        Self::weighted_moments(pts, &w, 1e-15, 1e-6)
+                    };
+                    (mass, moments)
+                })
+                .collect();
+            for (k, (mass, (mean, covar))) in updated.into_iter().enumerate() {
+                self.masses[k] = mass;
+                self.means[k] = mean;
+                self.covars[k] = covar;
             }
         }
         Ok(steps)
@@ -374,6 +466,28 @@ mod tests {
         let mut b = start(1);
         b.em(&pts, 100).unwrap();
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn em_gives_the_same_mixture_on_any_number_of_threads() {
+        // 400 points: four blocks, so the E-step really is split.
+        let z = two_blobs();
+        let pts = Points::new(&z, z.column_mean());
+        let fit = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut g = Gmm::random_init(&pts, 4, &mut Pcg64Mcg::seed_from_u64(3));
+                let steps = g.em(&pts, 50).unwrap();
+                (g, steps)
+            })
+        };
+        let one = fit(1);
+        assert!(one.1 > 1);
+        assert_eq!(one, fit(2));
+        assert_eq!(one, fit(3));
     }
 
     #[test]

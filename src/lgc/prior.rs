@@ -233,8 +233,7 @@ impl GmmPrior {
             }
         });
         let shift = z.column_mean();
-        let mut resp = gmm.log_joint(&Points::new(&z, shift.clone()))?;
-        Gmm::normalise(&mut resp);
+        let (resp, _) = gmm.responsibilities(&Points::new(&z, shift.clone()))?;
         let s = self.config.strength;
         let total = self.points() as f64;
         let n0 = (s * (total - dim as f64 - 2.0) / total).max(0.0);

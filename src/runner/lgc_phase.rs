@@ -145,7 +145,7 @@ pub fn run_loop<O: TrajectoryOptimizer>(
             break;
         }
         let clock = Instant::now();
-        let metrics = match lgc.update(&samples) {
+        let metrics = match sampler.install(|| lgc.update(&samples)) {
             Ok(update) => IterationMetrics {
                 expected_cost: update.expected_cost,
                 eta: update.eta,

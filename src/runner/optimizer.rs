@@ -33,7 +33,7 @@ pub struct Update {
 /// A trajectory optimiser under unknown dynamics, one update per LQR-loop
 /// iteration. Its whole state serialises: a checkpoint is the optimiser
 /// itself, so a resumed run continues exactly.
-pub trait TrajectoryOptimizer: Clone + Serialize + DeserializeOwned {
+pub trait TrajectoryOptimizer: Clone + Serialize + DeserializeOwned + Send {
     /// The time-varying linear-Gaussian controller the next samples are
     /// drawn from (`controller.json`).
     fn controller(&self) -> &LinearGaussianController;

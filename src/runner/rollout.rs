@@ -154,6 +154,12 @@ impl Sampler {
         self.pool.current_num_threads()
     }
 
+    /// Runs `work` on the rollout threads, so that the optimiser's parallel
+    /// parts (GMM EM) use `run.threads` too, never more.
+    pub fn install<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
+        self.pool.install(work)
+    }
+
     /// A fresh env on the shared model (for a sequential phase such as the
     /// LLM's).
     pub fn env(&self) -> Env {
