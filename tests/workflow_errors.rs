@@ -36,7 +36,7 @@ fn unknown_key_far_from_any_has_no_suggestion() {
     jail(|j| {
         assert_eq!(
             error(j, &format!("{LGC}\n[run]\nbanana = 3\n")),
-            "w.toml: run.banana: unknown key; allowed keys in [run]: out, threads; rename or remove it"
+            "w.toml: run.banana: unknown key; allowed keys in [run]: out, threads, compress_memory; rename or remove it"
         );
     });
 }

@@ -5,7 +5,8 @@
 //! runs/<name>/<timestamp>-s<seed>/
 //!   workflow.toml        the fully resolved workflow
 //!   events.jsonl         every RunEvent, one JSON object a line
-//!   memory.jsonl         every transition (x, u, x', feedback)
+//!   memory.jsonl         every transition (x, u, x', feedback); memory.jsonl.zst,
+//!                        zstd frames, with run.compress_memory (`super::line_file`)
 //!   llm.jsonl            every LLM request's digest, reply, parse result, latency, tokens
 //!   iterations.csv       one row of IterationMetrics per row k = 0..=lqr.iterations (reproducible)
 //!   timings.csv          the wall time of each row, split
@@ -36,6 +37,7 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint;
 use super::events::{IterationMetrics, RunEvent};
 use super::failpoint;
+use super::line_file::{Form, LineFile};
 use super::lock::RunLock;
 
 #[derive(Debug, thiserror::Error)]
@@ -85,46 +87,6 @@ pub(super) fn io(
     }
 }
 
-/// An append-only line file: each line is written whole and flushed, and
-/// a write that fails (a full disk) is cut back off.
-struct LineFile {
-    file: File,
-    path: PathBuf,
-    /// The bytes of whole lines in the file.
-    len: u64,
-}
-
-impl LineFile {
-    fn open(path: PathBuf) -> Result<LineFile, ArtifactError> {
-        let file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .map_err(io("open", &path))?;
-        let len = file.metadata().map_err(io("read", &path))?.len();
-        Ok(LineFile { file, path, len })
-    }
-
-    fn append(&mut self, line: &str) -> Result<(), ArtifactError> {
-        debug_assert!(!line.contains('\n'));
-        let mut buf = String::with_capacity(line.len() + 1);
-        buf.push_str(line);
-        buf.push('\n');
-        match failpoint::write_all(&mut self.file, buf.as_bytes()).and_then(|()| self.file.flush())
-        {
-            Ok(()) => {
-                self.len += buf.len() as u64;
-                Ok(())
-            }
-            Err(e) => {
-                // Best effort: a device that takes no bytes takes no cut either.
-                let _ = self.file.set_len(self.len);
-                Err(io("append to", &self.path)(e))
-            }
-        }
-    }
-}
-
 /// The length in bytes of each append-only file at a commit point: a
 /// checkpoint records them, and `--resume` cuts the files back to them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -168,6 +130,7 @@ impl RunDir {
         name: &str,
         seed: u64,
         workflow_toml: &str,
+        memory: Form,
     ) -> Result<RunDir, ArtifactError> {
         let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S");
         let parent = out.join(name);
@@ -183,7 +146,7 @@ impl RunDir {
         let checkpoints = root.join(CHECKPOINT_DIR);
         fs::create_dir(&checkpoints).map_err(io("create", &checkpoints))?;
         write_atomic(&root.join(WORKFLOW_FILE), workflow_toml.as_bytes())?;
-        let mut dir = RunDir::open_files(root, lock)?;
+        let mut dir = RunDir::open_files(root, lock, memory)?;
         dir.iterations
             .append(&IterationMetrics::CSV_HEADER.join(","))?;
         dir.timings
@@ -215,9 +178,11 @@ impl RunDir {
             }
         }
         let lock = RunLock::acquire(root)?;
+        // A resumed run goes on in the form its memory file has.
+        let memory = Form::found(root, MEMORY_FILE);
         match lengths {
             Some(lengths) => {
-                for (file, len) in lengths.by_file() {
+                for (file, len) in lengths.by_file(memory) {
                     cut_to(&root.join(file), len)?;
                 }
             }
@@ -235,22 +200,24 @@ impl RunDir {
                     }
                     write_atomic(&path, body.as_bytes())?;
                 }
+                // Checkpoints without lengths predate compressed memory.
                 for file in [EVENTS_FILE, MEMORY_FILE, LLM_FILE] {
                     cut_torn_line(&root.join(file))?;
                 }
             }
         }
-        RunDir::open_files(root.to_path_buf(), lock)
+        RunDir::open_files(root.to_path_buf(), lock, memory)
     }
 
-    fn open_files(root: PathBuf, lock: RunLock) -> Result<RunDir, ArtifactError> {
+    fn open_files(root: PathBuf, lock: RunLock, memory: Form) -> Result<RunDir, ArtifactError> {
+        let plain = |file: &str| LineFile::open(root.join(file), Form::Plain);
         Ok(RunDir {
             _lock: lock,
-            events: LineFile::open(root.join(EVENTS_FILE))?,
-            memory: LineFile::open(root.join(MEMORY_FILE))?,
-            llm: LineFile::open(root.join(LLM_FILE))?,
-            iterations: LineFile::open(root.join(ITERATIONS_FILE))?,
-            timings: LineFile::open(root.join(TIMINGS_FILE))?,
+            events: plain(EVENTS_FILE)?,
+            memory: LineFile::open(root.join(memory.file_name(MEMORY_FILE)), memory)?,
+            llm: plain(LLM_FILE)?,
+            iterations: plain(ITERATIONS_FILE)?,
+            timings: plain(TIMINGS_FILE)?,
             root,
         })
     }
@@ -259,15 +226,23 @@ impl RunDir {
         &self.root
     }
 
-    /// The append-only files' lengths now (a checkpoint records them).
-    pub fn lengths(&self) -> FileLengths {
-        FileLengths {
-            events: self.events.len,
-            memory: self.memory.len,
-            llm: self.llm.len,
-            iterations: self.iterations.len,
-            timings: self.timings.len,
-        }
+    /// The append-only files' lengths now (a checkpoint records them),
+    /// after the memory lines still buffered are written as a frame.
+    pub fn lengths(&mut self) -> Result<FileLengths, ArtifactError> {
+        self.memory.flush()?;
+        Ok(FileLengths {
+            events: self.events.bytes(),
+            memory: self.memory.bytes(),
+            llm: self.llm.bytes(),
+            iterations: self.iterations.bytes(),
+            timings: self.timings.bytes(),
+        })
+    }
+
+    /// Writes the memory lines still buffered (a compressed file's frame):
+    /// at the end of each rollout and after each LLM step.
+    pub fn flush_memory(&mut self) -> Result<(), ArtifactError> {
+        self.memory.flush()
     }
 
     pub fn append_event(&mut self, event: &RunEvent) -> Result<(), ArtifactError> {
@@ -337,13 +312,13 @@ pub(super) fn legacy_checkpoint_name(iteration: usize) -> String {
 }
 
 impl FileLengths {
-    fn by_file(&self) -> [(&'static str, u64); 5] {
+    fn by_file(&self, memory: Form) -> [(String, u64); 5] {
         [
-            (EVENTS_FILE, self.events),
-            (MEMORY_FILE, self.memory),
-            (LLM_FILE, self.llm),
-            (ITERATIONS_FILE, self.iterations),
-            (TIMINGS_FILE, self.timings),
+            (EVENTS_FILE.to_owned(), self.events),
+            (memory.file_name(MEMORY_FILE), self.memory),
+            (LLM_FILE.to_owned(), self.llm),
+            (ITERATIONS_FILE.to_owned(), self.iterations),
+            (TIMINGS_FILE.to_owned(), self.timings),
         ]
     }
 }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::RunError;
-use super::artifacts::{CONTROLLER_FILE, RunDir};
+use super::artifacts::{CONTROLLER_FILE, FileLengths, RunDir};
 use super::events::{EventSink, IterationMetrics, RunEvent, RunEventKind};
 
 pub struct Emitter<'a> {
@@ -49,6 +49,16 @@ impl<'a> Emitter<'a> {
 
     pub fn memory(&mut self, record: &impl Serialize) -> Result<(), RunError> {
         Ok(self.dir.append_memory(record)?)
+    }
+
+    /// Writes the memory lines still buffered ([`RunDir::flush_memory`]).
+    pub fn flush_memory(&mut self) -> Result<(), RunError> {
+        Ok(self.dir.flush_memory()?)
+    }
+
+    /// The append-only files' lengths for a checkpoint ([`RunDir::lengths`]).
+    pub fn lengths(&mut self) -> Result<FileLengths, RunError> {
+        Ok(self.dir.lengths()?)
     }
 
     pub fn llm_record(&mut self, record: &impl Serialize) -> Result<(), RunError> {

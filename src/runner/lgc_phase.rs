@@ -176,7 +176,7 @@ pub fn run_loop<O: TrajectoryOptimizer>(
         // off and writes them again.
         emitter.iteration(&metrics)?;
         failpoint("before-checkpoint", iteration);
-        let files = Some(emitter.dir().lengths());
+        let files = Some(emitter.lengths()?);
         emitter.checkpoint(
             iteration,
             &Checkpoint {

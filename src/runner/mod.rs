@@ -18,6 +18,7 @@ mod error;
 pub mod events;
 mod failpoint;
 pub mod lgc_phase;
+pub mod line_file;
 pub mod llm_phase;
 mod lock;
 pub mod metrics;

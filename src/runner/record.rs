@@ -63,6 +63,10 @@ pub fn record_step(
         goal_dist: after.goal_dist,
         success: after.success,
     })?;
+    if of.phase == Phase::Llm {
+        // An LLM step costs seconds: its transition is on disk at once.
+        emitter.flush_memory()?;
+    }
     emitter.emit(RunEventKind::StepTaken {
         phase: of.phase,
         iteration: of.iteration,
@@ -97,7 +101,8 @@ pub fn record_rollout(
         reach_dist_last: m.reach_dist_last,
         reach_dist_min: m.reach_dist_min,
         cost,
-    })
+    })?;
+    emitter.flush_memory()
 }
 
 /// Records a batch: every transition in memory, every step and rollout as

@@ -9,15 +9,13 @@
 //! file was edited since the run, say) stops the replay with an error
 //! rather than showing a film of something that never ran.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::Deserialize;
 
-use super::artifacts::MEMORY_FILE;
 use super::events::Phase;
+use super::line_file::read_all;
 use super::plan::task_spec;
 use super::run_files::RunFiles;
 use crate::sim::{Env, Feedback, Model, SceneState, SimError, TaskSpec};
@@ -107,30 +105,22 @@ pub struct Frame {
 }
 
 impl RunFiles {
-    /// Every transition of `memory.jsonl` that `keep` keeps, in file order
-    /// (a line cut short by a kill is skipped).
+    /// Every transition of `memory.jsonl` (or `memory.jsonl.zst`) that
+    /// `keep` keeps, in file order (a line cut short by a kill is skipped).
     pub fn transitions(
         &self,
         mut keep: impl FnMut(&RecordedStep) -> bool,
     ) -> Result<Vec<RecordedStep>, ReplayError> {
-        let path = self.root().join(MEMORY_FILE);
-        let file = File::open(&path).map_err(|source| ReplayError::Io {
+        let (path, form) = self.memory_file();
+        let bytes = read_all(&path, form).map_err(|source| ReplayError::Io {
             path: path.clone(),
             source,
         })?;
-        let mut steps = Vec::new();
-        for line in BufReader::new(file).split(b'\n') {
-            let line = line.map_err(|source| ReplayError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            if let Ok(step) = serde_json::from_slice::<RecordedStep>(&line)
-                && keep(&step)
-            {
-                steps.push(step);
-            }
-        }
-        Ok(steps)
+        Ok(bytes
+            .split(|&b| b == b'\n')
+            .filter_map(|line| serde_json::from_slice::<RecordedStep>(line).ok())
+            .filter(|step| keep(step))
+            .collect())
     }
 }
 
@@ -179,7 +169,7 @@ impl Recorded {
 pub fn replay(files: &RunFiles, episode: Episode) -> Result<Replay, ReplayError> {
     let wf = files.workflow()?;
     let recorded = Recorded::of(files)?;
-    let memory = files.root().join(MEMORY_FILE);
+    let memory = files.memory_file().0;
     let missing = |wanted: String| ReplayError::NoSuchEpisode {
         path: memory.clone(),
         wanted,

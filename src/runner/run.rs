@@ -15,6 +15,7 @@ use super::emitter::Emitter;
 use super::error::{RunError, RunFailure};
 use super::events::{EventSink, IterationMetrics, RunEventKind, RunOutcome, RunSummary};
 use super::lgc_phase::{Checkpoint, LoopConfig, LoopEnd, run_loop};
+use super::line_file::Form;
 use super::llm_phase::run_llm_phase;
 use super::metrics::BatchMetrics;
 use super::optimizer::TrajectoryOptimizer;
@@ -89,8 +90,8 @@ pub fn run_workflow(
         }
         None => {
             let out = options.out.clone().unwrap_or_else(|| wf.run.out.clone());
-            let dir =
-                RunDir::create(&out, &wf.name, wf.seed, &wf.to_toml()).map_err(RunError::from)?;
+            let dir = RunDir::create(&out, &wf.name, wf.seed, &wf.to_toml(), memory_form(&wf.run))
+                .map_err(RunError::from)?;
             let controller = initial_controller(
                 wf.lqr.init,
                 spec.horizon,
@@ -367,5 +368,14 @@ impl Tracker {
         if let Some(m) = &self.evaluation {
             set_final(summary, m);
         }
+    }
+}
+
+/// How `memory.jsonl` is written (`run.compress_memory`).
+fn memory_form(run: &crate::workflow::RunConfig) -> Form {
+    if run.compress_memory {
+        Form::Zstd
+    } else {
+        Form::Plain
     }
 }

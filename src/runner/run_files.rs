@@ -13,11 +13,12 @@ use std::path::{Path, PathBuf};
 use serde::de::DeserializeOwned;
 
 use super::artifacts::{
-    self, ArtifactError, CHECKPOINT_DIR, EVENTS_FILE, ITERATIONS_FILE, SUMMARY_FILE, TIMINGS_FILE,
-    WORKFLOW_FILE, io,
+    self, ArtifactError, CHECKPOINT_DIR, EVENTS_FILE, ITERATIONS_FILE, MEMORY_FILE, SUMMARY_FILE,
+    TIMINGS_FILE, WORKFLOW_FILE, io,
 };
 use super::checkpoint;
 use super::events::{IterationMetrics, RunEvent, RunSummary};
+use super::line_file::Form;
 use crate::workflow::Workflow;
 
 /// A run directory, for reading.
@@ -57,6 +58,13 @@ impl RunFiles {
 
     pub fn events_path(&self) -> PathBuf {
         self.root.join(EVENTS_FILE)
+    }
+
+    /// The memory file and its form: `memory.jsonl`, or `memory.jsonl.zst`
+    /// in a run with `run.compress_memory`.
+    pub fn memory_file(&self) -> (PathBuf, Form) {
+        let form = Form::found(&self.root, MEMORY_FILE);
+        (self.root.join(form.file_name(MEMORY_FILE)), form)
     }
 
     /// The rows of `iterations.csv` with their `timings.csv` times (a
@@ -240,7 +248,7 @@ mod tests {
     #[test]
     fn reads_what_the_writer_wrote_and_skips_a_line_cut_short() {
         let out = tempfile::tempdir().unwrap();
-        let mut dir = RunDir::create(out.path(), "t", 3, WORKFLOW).unwrap();
+        let mut dir = RunDir::create(out.path(), "t", 3, WORKFLOW, Form::Plain).unwrap();
         dir.append_event(&started()).unwrap();
         for k in [2usize, 10, 9] {
             dir.write_checkpoint(k, &k).unwrap();

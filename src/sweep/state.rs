@@ -106,9 +106,10 @@ pub(super) fn check_run_record(run: &SweepRun) -> Result<(), Error> {
 /// Keys that say where and how fast a run runs, not what it computes: a
 /// restart may change them (another LLM host, another thread count), and
 /// `crto compare` pools runs that differ in them.
-pub const RESULT_NEUTRAL_KEYS: [&str; 6] = [
+pub const RESULT_NEUTRAL_KEYS: [&str; 7] = [
     "run.threads",
     "run.out",
+    "run.compress_memory",
     "llm.base_url",
     "llm.api_key_env",
     "llm.timeout_s",

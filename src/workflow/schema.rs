@@ -311,6 +311,9 @@ pub struct RunConfig {
     pub out: PathBuf,
     /// Worker threads; 0 = all cores.
     pub threads: usize,
+    /// Writes `memory.jsonl.zst` (zstd frames) instead of `memory.jsonl`,
+    /// a fifth of its size; every reader in crto reads both.
+    pub compress_memory: bool,
 }
 
 impl Default for RunConfig {
@@ -318,6 +321,7 @@ impl Default for RunConfig {
         RunConfig {
             out: PathBuf::from("runs"),
             threads: 0,
+            compress_memory: false,
         }
     }
 }
