@@ -1,8 +1,12 @@
 //! Time of one full LGC iteration on the golden problem (T 200, nx 20, nu 4,
-//! N 5) with the GMM buffer full, split by part. Run: `cargo bench --bench lgc`.
+//! N 5) with the GMM buffer full, split by part. Run: `cargo bench --bench lgc`;
+//! `cargo bench --bench lgc -- --scaling` prints the scaling tables instead
+//! (`lgc_scaling`, `docs/performance.md`).
 
 #[path = "../tests/common/lgc.rs"]
 mod common;
+#[path = "lgc_scaling/mod.rs"]
+mod scaling;
 
 use std::time::{Duration, Instant};
 
@@ -15,6 +19,10 @@ fn ms(d: Duration) -> f64 {
 }
 
 fn main() {
+    if std::env::args().any(|a| a == "--scaling") {
+        scaling::run();
+        return;
+    }
     let p = problem();
     let config = LgcConfig::default();
     let fill = config.gmm.max_samples.div_ceil(N) as u64;
