@@ -265,6 +265,7 @@ strength = 1.0
 [run]
 out = "runs"
 threads = 0
+compress_memory = false
 "#
         );
     });
