@@ -161,7 +161,7 @@ pub fn read_all(path: &Path, form: Form) -> io::Result<Vec<u8>> {
                     ) =>
                 {
                     tracing::warn!(
-                        "{}: its last frame is cut short ({e}); read the frames before it",
+                        "{}: it ends in a damaged or cut-short frame ({e}); read what decodes before it",
                         path.display()
                     );
                 }
