@@ -54,11 +54,20 @@ start() {
     return
   fi
   install
-  # -t 1: on 2 cores, two generation threads are ~4x slower than one.
-  # -c 16384: the five sections and 25 demo turns take ~5,400 tokens, and
-  # the conversation grows by ~130 a step.
+  # -t 1: generation on two threads is no faster here (it is slower with
+  # the other core busy).
+  # -c 16384: capped at the model's 8192; the five sections and the 20 demo
+  # steps take ~4,500 tokens (~3,800 with llm.numbers = "compact") and the
+  # conversation grows by ~180 (~150) a step.
+  # --spec-type ngram-simple: speculative decoding with drafts looked up in
+  # the context itself. An action reply is short and often repeats an
+  # earlier one, so a draft of 32 tokens (one reply of either format) is
+  # verified in one batch instead of ~30 sequential steps. It is lossless:
+  # at temperature 0 the replies are the same token for token (checked on
+  # the default run). It halves a warm call (docs/performance.md).
   setsid nohup "$VENV/bin/llama-server-vulkan" -m "$(model_path)" --host 127.0.0.1 --port "$port" \
-    -c 16384 -np 1 -t 1 -tb 2 --no-webui -a "$MODEL_ALIAS" >"$logfile" 2>&1 &
+    -c 16384 -np 1 -t 1 -tb 2 --spec-type ngram-simple --spec-ngram-simple-size-m 32 \
+    --no-webui -a "$MODEL_ALIAS" >"$logfile" 2>&1 &
   echo $! >"$pidfile"
   for _ in $(seq 1 120); do
     if healthy; then

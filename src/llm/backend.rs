@@ -43,6 +43,12 @@ pub struct ServerTimings {
     pub predicted_n: u64,
     pub predicted_ms: f64,
     pub predicted_per_token_ms: f64,
+    /// With speculative decoding on: tokens drafted, and those of them
+    /// the model accepted (each accepted one saves a sequential step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub draft_n: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub draft_n_accepted: Option<u64>,
 }
 
 /// One reply.
@@ -103,7 +109,10 @@ impl ReplayBackend {
 /// they are), whatever the messages say. CRTO with it measures what the
 /// LQR loop gains from an LLM phase that carries no information.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct StillBackend;
+pub struct StillBackend {
+    /// The format of its replies.
+    pub numbers: super::Numbers,
+}
 
 impl ChatBackend for StillBackend {
     fn name(&self) -> &'static str {
@@ -115,7 +124,7 @@ impl ChatBackend for StillBackend {
         _ctx: &ChatContext<'_>,
     ) -> Result<ChatReply, LlmError> {
         Ok(ChatReply {
-            text: super::prompt::action_message(&[0.0; 4]),
+            text: super::numbers::action_message(&[0.0; 4], self.numbers),
             usage: Usage::default(),
             timings: None,
         })
@@ -194,7 +203,7 @@ mod tests {
             digest: "d",
         };
         for messages in [vec![], vec![Message::user("move +x by 1.0".to_owned())]] {
-            let reply = StillBackend.complete(&messages, &ctx).unwrap();
+            let reply = StillBackend::default().complete(&messages, &ctx).unwrap();
             assert_eq!(parse_reply(&reply.text), ParseOutcome::Ok([0.0; 4]));
             assert_eq!(reply.usage, Usage::default());
         }

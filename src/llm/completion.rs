@@ -69,6 +69,8 @@ pub fn parse_completion(body: &str) -> Result<ChatReply, String> {
             predicted_n: u("/timings/predicted_n")?,
             predicted_ms: f("/timings/predicted_ms")?,
             predicted_per_token_ms: f("/timings/predicted_per_token_ms")?,
+            draft_n: u("/timings/draft_n"),
+            draft_n_accepted: u("/timings/draft_n_accepted"),
         })
     })();
     Ok(ChatReply {
@@ -102,7 +104,8 @@ mod tests {
         let r = parse_completion(
             r#"{"choices":[{"message":{"content":"x"}}],"usage":{"prompt_tokens":5,"completion_tokens":1},
                "timings":{"cache_n":4,"prompt_n":1,"prompt_ms":12.5,"prompt_per_token_ms":12.5,
-                          "predicted_n":1,"predicted_ms":8.25,"predicted_per_token_ms":8.25}}"#,
+                          "predicted_n":1,"predicted_ms":8.25,"predicted_per_token_ms":8.25,
+                          "draft_n":32,"draft_n_accepted":23}}"#,
         )
         .unwrap();
         assert_eq!(r.usage.cached_tokens, Some(4));
@@ -113,7 +116,9 @@ mod tests {
                 prompt_ms: 12.5,
                 predicted_n: 1,
                 predicted_ms: 8.25,
-                predicted_per_token_ms: 8.25
+                predicted_per_token_ms: 8.25,
+                draft_n: Some(32),
+                draft_n_accepted: Some(23),
             })
         );
         assert_eq!(
