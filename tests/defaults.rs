@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use crto::lgc::{AfterReplay, Curvature, InitAround, InitKind, PriorKind, RampKind};
-use crto::llm::{Constrain, LlmConfig, Provider};
+use crto::llm::{Constrain, LlmConfig, Numbers, Provider};
 use crto::types::{Choice, GoalAxis};
 use crto::workflow::{
     self, CostConfig, LqrConfig, Method, Overrides, RunConfig, TaskKind, WorkflowError,
@@ -95,6 +95,7 @@ fn enum_keys() -> Vec<(&'static str, Vec<String>)> {
         ("task.goal_axis", GoalAxis::spellings()),
         ("llm.provider", Provider::spellings()),
         ("llm.constrain", Constrain::spellings()),
+        ("llm.numbers", Numbers::spellings()),
         ("cost.ramp", RampKind::spellings()),
         ("cost.curvature", Curvature::spellings()),
         ("lqr.init", InitKind::spellings()),

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crto::llm::prompt::action_message;
+use crto::llm::numbers::action_message;
 use crto::llm::prompt::{Conversation, PromptSections, render_system};
-use crto::llm::{Memory, Message, ParseOutcome, feedback_action, parse_reply};
+use crto::llm::{Memory, Message, Numbers, ParseOutcome, feedback_action, parse_reply};
 use crto::sim::TaskKind;
 
 mod common;
@@ -43,12 +43,13 @@ fn field(text: &str, key: &str) -> f64 {
 
 /// reachDist before the first step and after the last, and the replies'
 /// provider, for `crto run` of `workflow` with extra `--set`s.
-fn reach_over_the_phase(workflow: &str, seed: u64) -> (f64, f64, Vec<Value>) {
+fn reach_over_the_phase(workflow: &str, seed: u64, sets: &[&str]) -> (f64, f64, Vec<Value>) {
     let out = tempfile::tempdir().unwrap();
     let result = crto()
         .args(["run", workflow, "--headless"])
         .args(["--set", "llm.provider=feedback", "--set", "task.horizon=20"])
         .args(["--set", &format!("seed={seed}")])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
         .arg("--out")
         .arg(out.path())
         .output()
@@ -75,7 +76,7 @@ fn reach_over_the_phase(workflow: &str, seed: u64) -> (f64, f64, Vec<Value>) {
 #[test]
 fn feedback_brings_reach_dist_down_on_button_press() {
     for seed in [1, 2, 4] {
-        let (start, end, llm) = reach_over_the_phase("workflows/button-press-lcct.toml", seed);
+        let (start, end, llm) = reach_over_the_phase("workflows/button-press-lcct.toml", seed, &[]);
         assert_eq!(llm.len(), 20);
         assert!(
             llm.iter()
@@ -84,6 +85,40 @@ fn feedback_brings_reach_dist_down_on_button_press() {
         // The first three replies are the probes.
         assert_eq!(llm[0]["reply"], "action = [1.000, 0.000, 0.000, -1.000]");
         assert_eq!(llm[2]["reply"], "action = [0.000, 0.000, 1.000, -1.000]");
+        assert!(start > 0.11, "seed {seed}: start {start}");
+        assert!(end < 0.06, "seed {seed}: {start} -> {end}");
+    }
+}
+
+/// With `llm.numbers = "compact"` the provider reads the compact state
+/// turns (the distances keep their 3 decimals), answers in that format, and
+/// steers as well: the same bound as above on seeds 1 and 2.
+#[test]
+fn feedback_reads_and_answers_the_compact_format() {
+    for seed in [1, 2] {
+        let (start, end, llm) = reach_over_the_phase(
+            "workflows/button-press-lcct.toml",
+            seed,
+            &["llm.numbers=\"compact\""],
+        );
+        assert_eq!(llm.len(), 20);
+        assert!(llm.iter().all(|r| r["parse"]["result"] == "ok"));
+        assert_eq!(llm[0]["reply"], "action = [1.00,0.00,0.00,-1.00]");
+        for r in &llm {
+            let sent = r["sent"].as_str().unwrap();
+            assert!(!sent.contains(", -") && sent.contains("],"), "{sent}");
+            assert!(
+                sent.ends_with("successRate = 0") || sent.ends_with("successRate = 1"),
+                "{sent}"
+            );
+            let reply = r["reply"].as_str().unwrap();
+            let list = &reply["action = [".len()..reply.len() - 1];
+            assert!(
+                list.split(',')
+                    .all(|v| v.split('.').nth(1).map(str::len) == Some(2)),
+                "{reply}"
+            );
+        }
         assert!(start > 0.11, "seed {seed}: start {start}");
         assert!(end < 0.06, "seed {seed}: {start} -> {end}");
     }
@@ -157,7 +192,7 @@ fn crto_runs_its_llm_phase_with_the_feedback_provider() {
 }
 
 fn reply(messages: &[Message]) -> String {
-    action_message(&feedback_action(messages))
+    action_message(&feedback_action(messages), Numbers::Paper)
 }
 
 use crto::llm::feedback::GRIP;
@@ -184,10 +219,16 @@ fn a_recorded_transcript_gives_the_recorded_replies() {
     let sections = PromptSections::shipped(Path::new("prompts"), kind.name()).unwrap();
     let mut spec = kind.spec();
     spec.horizon = 20;
-    let system = render_system(&sections, &crto::runner::agent::task_facts(&spec, 20)).unwrap();
+    let system = render_system(
+        &sections,
+        &crto::runner::agent::task_facts(&spec, 20),
+        Numbers::Paper,
+    )
+    .unwrap();
     let demos = crto::llm::demos::load(Path::new("prompts/button-press/demos.jsonl")).unwrap();
     for demo_steps in [&demos[..], &[]] {
-        let mut messages = Conversation::new(system.clone(), demo_steps, Memory::All).request();
+        let mut messages =
+            Conversation::new(system.clone(), demo_steps, Memory::All, Numbers::Paper).request();
         for (step, turn) in turns.iter().enumerate() {
             messages.push(Message::user(turn.sent.clone()));
             assert_eq!(reply(&messages), turn.reply, "step {step}");

@@ -7,7 +7,7 @@ use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
 use crto::llm::{ClientConfig, Conversation, LlmError, LlmSession, Message, OpenAiClient, Secret};
-use crto::llm::{Constrain, LlmConfig, Memory};
+use crto::llm::{Constrain, LlmConfig, Memory, Numbers};
 use crto::types::Feedback;
 
 mod common;
@@ -323,7 +323,7 @@ fn the_api_key_is_sent_as_bearer_and_never_shown() {
     let c = OpenAiClient::from_llm(&llm).unwrap();
     assert!(!format!("{c:?}").contains(KEY));
     let mut session = LlmSession::new(
-        Conversation::new("sys".into(), &[], Memory::All),
+        Conversation::new("sys".into(), &[], Memory::All, Numbers::Paper),
         Box::new(c),
         0,
     );

@@ -158,6 +158,13 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
         cached_after_first > 0,
         "the server's prompt cache was never hit"
     );
+    // scripts/llm-server.sh turns on speculative decoding from the context:
+    // a reply that repeats an earlier one is mostly drafted and accepted.
+    let accepted: u64 = records
+        .iter()
+        .filter_map(|r| r["timings"]["draft_n_accepted"].as_u64())
+        .sum();
+    assert!(accepted > 0, "no drafted token was accepted");
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert_eq!(events.matches("\"type\":\"llm_replied\"").count(), 20);
     assert_no_secret(&dir);
@@ -199,6 +206,55 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
     assert_eq!(actions(&records), actions(&replayed_records));
     // No server worked on a replayed reply: it has no timings.
     assert!(replayed_records.iter().all(|r| r.get("timings").is_none()));
+}
+
+/// `llm.numbers = "compact"` against the real server: the grammar asks for
+/// the compact action, the model answers in it, and the first prompt (the
+/// five sections and the demonstrations) takes at least 10 % fewer tokens
+/// than in the paper's format.
+#[test]
+fn the_compact_format_is_sent_answered_and_shorter() {
+    let _turn = SERVER.lock().unwrap_or_else(|e| e.into_inner());
+    server_is_up();
+    let first_prompt = |numbers: &str| {
+        let out = tempfile::tempdir().unwrap();
+        let run = crto(
+            out.path(),
+            &[
+                "run",
+                "workflows/button-press-lcct.toml",
+                "--set",
+                "task.horizon=2",
+                "--set",
+                &format!("llm.numbers=\"{numbers}\""),
+            ],
+        );
+        assert_ok(&run);
+        let records = records(&only_run_dir(&out.path().join("runs")));
+        assert_eq!(records.len(), 2, "{numbers}");
+        (records[0]["prompt_tokens"].as_u64().unwrap(), records)
+    };
+    let (paper, _) = first_prompt("paper");
+    let (compact, records) = first_prompt("compact");
+    assert!(
+        (compact as f64) < 0.9 * paper as f64,
+        "compact {compact} vs paper {paper} prompt tokens"
+    );
+    for r in &records {
+        assert_eq!(r["parse"]["result"], "ok", "{r}");
+        let reply = r["reply"].as_str().unwrap();
+        let list = reply
+            .strip_prefix("action = [")
+            .and_then(|l| l.strip_suffix(']'))
+            .unwrap_or_else(|| panic!("{reply}"));
+        assert!(
+            list.split(',')
+                .all(|v| !v.contains(' ') && v.split('.').nth(1).is_none_or(|d| d.len() <= 2)),
+            "{reply}"
+        );
+        let sent = r["sent"].as_str().unwrap();
+        assert!(!sent[..sent.find(']').unwrap()].contains(", "), "{sent}");
+    }
 }
 
 #[test]

@@ -229,6 +229,7 @@ repairs = 2
 steps = 20
 memory = "all"
 constrain = "grammar"
+numbers = "paper"
 
 [cost]
 w_u = 1.0

@@ -14,7 +14,7 @@ use serde_json::{Value, json};
 use super::LlmError;
 use super::backend::{ChatBackend, ChatContext, ChatReply};
 use super::completion::{context_exceeded, excerpt, parse_completion};
-use super::config::{Constrain, LlmConfig};
+use super::config::{Constrain, LlmConfig, Numbers};
 use super::prompt::Message;
 
 /// An API key. `Debug` and `Display` print `***`; only
@@ -53,12 +53,6 @@ impl fmt::Display for Secret {
     }
 }
 
-/// llama.cpp GBNF for one action line, numbers in [-1, 1] with up to 3
-/// decimals: `action = [n, n, n, n]`.
-pub const ACTION_GRAMMAR: &str = r#"root ::= "action = [" num ", " num ", " num ", " num "]"
-num ::= "-"? ( "0" ( "." [0-9] [0-9]? [0-9]? )? | "1" ( "." "0" "0"? "0"? )? )
-"#;
-
 /// JSON schema of `{"action": [4 numbers in [-1, 1]]}`.
 pub fn action_json_schema() -> Value {
     json!({
@@ -95,6 +89,8 @@ pub struct ClientConfig {
     /// Retries after the first try (so `retries + 1` tries at most).
     pub retries: u32,
     pub constrain: Constrain,
+    /// The format of the action the grammar asks for.
+    pub numbers: Numbers,
     /// Send llama.cpp's `cache_prompt: true` (OpenAI's own API rejects
     /// unknown fields, so it is off for api.openai.com).
     pub cache_prompt: bool,
@@ -115,6 +111,7 @@ impl ClientConfig {
             timeout: Duration::from_secs(llm.timeout_s.max(1)),
             retries: llm.retries,
             constrain: llm.constrain,
+            numbers: llm.numbers,
             cache_prompt: !llm.base_url.contains("api.openai.com"),
             backoff: Duration::from_millis(500),
         }
@@ -142,7 +139,7 @@ impl ClientConfig {
             body["cache_prompt"] = json!(true);
         }
         match self.constrain {
-            Constrain::Grammar => body["grammar"] = json!(ACTION_GRAMMAR),
+            Constrain::Grammar => body["grammar"] = json!(self.numbers.grammar()),
             Constrain::JsonSchema => {
                 body["response_format"] = json!({
                     "type": "json_schema",
@@ -491,6 +488,12 @@ impl ChatBackend for OpenAiClient {
 mod tests {
     use super::*;
 
+    /// The grammar of the paper's format, as every run before `llm.numbers`
+    /// sent it: the request bodies of those runs must not change.
+    const PAPER_GRAMMAR: &str = r#"root ::= "action = [" num ", " num ", " num ", " num "]"
+num ::= "-"? ( "0" ( "." [0-9] [0-9]? [0-9]? )? | "1" ( "." "0" "0"? "0"? )? )
+"#;
+
     #[test]
     fn an_https_client_builds_without_system_tls() {
         let llm = LlmConfig {
@@ -517,7 +520,7 @@ mod tests {
         };
         let msgs = [Message::user("hi")];
         let b = ClientConfig::from_llm(&llm).body(&msgs);
-        assert_eq!(b["grammar"], json!(ACTION_GRAMMAR));
+        assert_eq!(b["grammar"], json!(PAPER_GRAMMAR));
         assert_eq!(b["cache_prompt"], json!(true));
         assert_eq!(b["stop"], json!(["\n"]));
         assert_eq!(b["seed"], json!(3));

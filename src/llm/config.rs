@@ -134,6 +134,25 @@ choice! {
     }
 }
 
+choice! {
+    /// How the numbers of the state turns and the actions are written
+    /// (`llm::numbers`). Both carry the same information at the resolution
+    /// it matters at; `compact` takes about 20 % fewer tokens a step.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    #[serde(rename_all = "lowercase")]
+    pub enum Numbers {
+        /// The paper's look (eqs. 5-6): every number at 3 decimals, `, `
+        /// between the items of a list.
+        #[default]
+        Paper,
+        /// Lists without spaces, joint velocities at 2 decimals (0.01
+        /// rad/s), successRate as 0 or 1, actions at 2 decimals (0.01 of a
+        /// unit, 0.1 mm of the hand's target); angles, distances and the
+        /// reward keep 3.
+        Compact,
+    }
+}
+
 /// `[llm]`: the LLM endpoint and the LLM phase.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -157,6 +176,7 @@ pub struct LlmConfig {
     pub steps: usize,
     pub memory: Memory,
     pub constrain: Constrain,
+    pub numbers: Numbers,
     /// A previous run's `llm.jsonl`; required when `provider = "replay"`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub replay: Option<PathBuf>,
@@ -179,6 +199,7 @@ impl Default for LlmConfig {
             steps: 20,
             memory: Memory::All,
             constrain: Constrain::Grammar,
+            numbers: Numbers::Paper,
             replay: None,
         }
     }

@@ -9,7 +9,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::LlmError;
-use super::prompt::state_message;
+use super::config::Numbers;
+use super::numbers::state_message;
 use crate::types::{Action, Clearance};
 
 /// One demonstration step: what the LLM would have been sent (the state
@@ -34,7 +35,7 @@ pub struct DemoStep {
 
 impl DemoStep {
     /// The user turn of this step, in the format of every step.
-    pub fn user_message(&self) -> String {
+    pub fn user_message(&self, numbers: Numbers) -> String {
         state_message(
             &self.state,
             self.reward,
@@ -42,6 +43,7 @@ impl DemoStep {
             self.reach_dist,
             self.success,
             self.clearance.as_ref(),
+            numbers,
         )
     }
 }

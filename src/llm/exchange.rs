@@ -12,8 +12,9 @@ use sha2::{Digest, Sha256};
 
 use super::LlmError;
 use super::backend::{ChatBackend, ChatContext, ServerTimings};
+use super::numbers::feedback_message;
 use super::parse::{ParseIssue, ParseOutcome, parse_reply};
-use super::prompt::{Conversation, Message, feedback_message};
+use super::prompt::{Conversation, Message};
 use crate::types::{Action, Feedback};
 
 /// The action applied when every attempt of a step was non-compliant.
@@ -119,7 +120,7 @@ impl LlmSession {
     /// openai client has retried by then); they leave the step's unanswered
     /// turns in the conversation, so the phase should end there.
     pub fn step(&mut self, step: usize, feedback: &Feedback) -> Result<StepOutcome, LlmError> {
-        let mut sent = feedback_message(feedback);
+        let mut sent = feedback_message(feedback, self.conversation.numbers());
         self.conversation.begin_step(sent.clone());
         let mut records = Vec::new();
         for attempt in 0..=self.repairs {
@@ -206,8 +207,8 @@ pub fn read_records(path: &Path) -> Result<Vec<ExchangeRecord>, LlmError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::llm::Memory;
     use crate::llm::backend::{ChatReply, ReplayBackend, Usage};
+    use crate::llm::{Memory, Numbers};
     use std::sync::{Arc, Mutex};
 
     /// Answers from a list and keeps every request it was sent.
@@ -258,7 +259,7 @@ mod tests {
 
     fn session(backend: Box<dyn ChatBackend>, repairs: u32) -> LlmSession {
         LlmSession::new(
-            Conversation::new("system".into(), &[], Memory::All),
+            Conversation::new("system".into(), &[], Memory::All, Numbers::Paper),
             backend,
             repairs,
         )
@@ -309,7 +310,10 @@ mod tests {
                 ParseResult::Repaired { clipped: 0 },
             ]
         );
-        assert_eq!(o.records[0].sent, feedback_message(&feedback(2)));
+        assert_eq!(
+            o.records[0].sent,
+            feedback_message(&feedback(2), Numbers::Paper)
+        );
         assert_eq!(o.records[1].sent, corrective_message(&ParseIssue::NoAction));
         assert!(
             o.records[1]

@@ -21,6 +21,7 @@ pub mod demos;
 mod error;
 mod exchange;
 pub mod feedback;
+pub mod numbers;
 pub mod parse;
 pub mod prompt;
 mod setup;
@@ -29,10 +30,9 @@ pub use backend::{
     ChatBackend, ChatContext, ChatReply, ReplayBackend, ServerTimings, StillBackend, Usage,
 };
 pub use client::{
-    ACTION_GRAMMAR, Cancel, ClientConfig, MAX_RETRY_WAIT, OpenAiClient, Secret, action_json_schema,
-    check_base_url,
+    Cancel, ClientConfig, MAX_RETRY_WAIT, OpenAiClient, Secret, action_json_schema, check_base_url,
 };
-pub use config::{Constrain, LlmConfig, Memory, PromptsConfig, Provider};
+pub use config::{Constrain, LlmConfig, Memory, Numbers, PromptsConfig, Provider};
 pub use error::LlmError;
 pub use exchange::{
     ExchangeRecord, LlmSession, ParseResult, StepOutcome, corrective_message, read_records,

@@ -15,9 +15,10 @@ use minijinja::{Environment, UndefinedBehavior};
 use serde::{Deserialize, Serialize};
 
 use super::LlmError;
-use super::config::{Memory, PromptsConfig};
+use super::config::{Memory, Numbers, PromptsConfig};
 use super::demos::DemoStep;
-use crate::types::{Action, Clearance, Feedback, GoalAxis};
+use super::numbers::{action_message, restyle};
+use crate::types::GoalAxis;
 
 /// Who speaks a message (OpenAI chat roles).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -184,9 +185,18 @@ pub fn shipped_path(prompts_dir: &Path, task: &str, section: &str) -> PathBuf {
 /// Renders the system message: the five sections with the task's facts,
 /// joined by blank lines. A template error names the file and line; an
 /// unknown variable is an error (strict undefined), not an empty string.
-pub fn render_system(sections: &PromptSections, facts: &TaskFacts) -> Result<String, LlmError> {
+///
+/// The filter `numbers` writes a message example given in the paper's look
+/// in the workflow's `llm.numbers` format (`llm::numbers::restyle`), e.g.
+/// `{{ "action = [0.22, 0.33, 0.56, 0.01]" | numbers }}`.
+pub fn render_system(
+    sections: &PromptSections,
+    facts: &TaskFacts,
+    numbers: Numbers,
+) -> Result<String, LlmError> {
     let mut env = Environment::new();
     env.set_undefined_behavior(UndefinedBehavior::Strict);
+    env.add_filter("numbers", move |text: String| restyle(&text, numbers));
     let mut parts = Vec::with_capacity(5);
     for section in &sections.sections {
         let template_error = |e: minijinja::Error| LlmError::Template {
@@ -208,63 +218,6 @@ pub fn render_system(sections: &PromptSections, facts: &TaskFacts) -> Result<Str
     Ok(parts.join("\n\n"))
 }
 
-/// Formats a float at 3 decimals, never as `-0.000`.
-pub fn fmt3(v: f64) -> String {
-    let s = format!("{v:.3}");
-    if s == "-0.000" { "0.000".into() } else { s }
-}
-
-fn list3(values: &[f64]) -> String {
-    values
-        .iter()
-        .map(|&v| fmt3(v))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// The step's user message in the paper's format (eq. 6): the 14-D joint
-/// state, reward, goalDist, reachDist and successRate (1 when the task's
-/// success test holds at this step, else 0), every float at 3 decimals. A
-/// task with obstacles appends `contacts` (arm-obstacle pairs touching now)
-/// and `clearance` (the arm's smallest distance to an obstacle, m).
-pub fn state_message(
-    state: &[f64; 14],
-    reward: f64,
-    goal_dist: f64,
-    reach_dist: f64,
-    success: bool,
-    clearance: Option<&Clearance>,
-) -> String {
-    let mut m = format!(
-        "state = [{}], reward = {}, goalDist = {}, reachDist = {}, successRate = {}",
-        list3(state),
-        fmt3(reward),
-        fmt3(goal_dist),
-        fmt3(reach_dist),
-        fmt3(if success { 1.0 } else { 0.0 }),
-    );
-    if let Some(c) = clearance {
-        m.push_str(&format!(
-            ", contacts = {}, clearance = {}",
-            c.contacts,
-            fmt3(c.distance)
-        ));
-    }
-    m
-}
-
-/// [`state_message`] of a step's feedback.
-pub fn feedback_message(feedback: &Feedback) -> String {
-    state_message(
-        &feedback.joint_state(),
-        feedback.reward,
-        feedback.goal_dist,
-        feedback.reach_dist,
-        feedback.success,
-        feedback.clearance.as_ref(),
-    )
-}
-
 /// The line that opens the demonstrations D_dem: they are `steps` user /
 /// assistant turns from another episode, and the live episode starts after
 /// them.
@@ -277,11 +230,6 @@ pub fn demo_header(steps: usize) -> String {
 
 /// How [`demo_header`] begins.
 pub const DEMO_HEADER_START: &str = "Demonstration: the following ";
-
-/// An action in the reply format (eq. 5): `action = [a, b, c, d]`.
-pub fn action_message(action: &Action) -> String {
-    format!("action = [{}]", list3(action))
-}
 
 /// The whole exchange, append-only: system, demonstrations, then per step
 /// its messages (the state turn, each reply, each corrective turn).
@@ -300,6 +248,7 @@ pub struct Conversation {
     demos: Vec<Message>,
     steps: Vec<Vec<Message>>,
     memory: Memory,
+    numbers: Numbers,
 }
 
 impl Conversation {
@@ -307,18 +256,25 @@ impl Conversation {
     /// demonstrations can be told from the live episode from the messages
     /// alone (they always follow the system message, and the header says
     /// how many steps they hold).
-    pub fn new(system: String, demos: &[DemoStep], memory: Memory) -> Conversation {
+    /// The demonstrations are written in `numbers`' format, as the live
+    /// state turns must be.
+    pub fn new(
+        system: String,
+        demos: &[DemoStep],
+        memory: Memory,
+        numbers: Numbers,
+    ) -> Conversation {
         let demos = demos
             .iter()
             .enumerate()
             .flat_map(|(i, d)| {
-                let state = d.user_message();
+                let state = d.user_message(numbers);
                 [
                     Message::user(match i {
                         0 => format!("{}\n{state}", demo_header(demos.len())),
                         _ => state,
                     }),
-                    Message::assistant(action_message(&d.action)),
+                    Message::assistant(action_message(&d.action, numbers)),
                 ]
             })
             .collect();
@@ -327,7 +283,13 @@ impl Conversation {
             demos,
             steps: Vec::new(),
             memory,
+            numbers,
         }
+    }
+
+    /// How the turns of this conversation write their numbers.
+    pub fn numbers(&self) -> Numbers {
+        self.numbers
     }
 
     /// Opens a new step with its state turn.
@@ -404,7 +366,7 @@ mod tests {
                     .name
                     .ends_with(&format!("{task}/task.md"))
             );
-            let system = render_system(&sections, &facts(task)).unwrap();
+            let system = render_system(&sections, &facts(task), Numbers::Paper).unwrap();
             assert!(system.starts_with(
                 "As an agent, you are currently controlling a 7-degree-of-freedom Sawyer robot"
             ));
@@ -422,6 +384,7 @@ mod tests {
         let window = render_system(
             &PromptSections::shipped(Path::new("prompts"), "window-close").unwrap(),
             &facts("window-close"),
+            Numbers::Paper,
         )
         .unwrap();
         assert!(window.contains("along the x axis"));
@@ -434,7 +397,7 @@ mod tests {
             name: "prompts/x/feedback.md".into(),
             source: "line one\nthreshold {{ treshold }}\n".into(),
         };
-        let err = render_system(&sections, &facts("button-press"))
+        let err = render_system(&sections, &facts("button-press"), Numbers::Paper)
             .unwrap_err()
             .to_string();
         assert!(
@@ -442,7 +405,7 @@ mod tests {
             "{err}"
         );
         sections.sections[3].source = "ok\n\n{% if %}".into();
-        let err = render_system(&sections, &facts("button-press"))
+        let err = render_system(&sections, &facts("button-press"), Numbers::Paper)
             .unwrap_err()
             .to_string();
         assert!(
@@ -471,24 +434,6 @@ mod tests {
         );
     }
 
-    #[test]
-    fn step_message_is_the_papers_format() {
-        let mut state = [0.0; 14];
-        state[0] = 2.0274;
-        state[1] = -0.5666;
-        state[13] = -0.0001;
-        let m = state_message(&state, -0.0564, 0.2, 0.05649, false, None);
-        assert_eq!(
-            m,
-            "state = [2.027, -0.567, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000], \
-             reward = -0.056, goalDist = 0.200, reachDist = 0.056, successRate = 0.000"
-        );
-        assert_eq!(
-            action_message(&[0.22, -0.33, 1.0, 0.0]),
-            "action = [0.220, -0.330, 1.000, 0.000]"
-        );
-    }
-
     fn demo() -> DemoStep {
         DemoStep {
             step: 0,
@@ -504,11 +449,12 @@ mod tests {
 
     #[test]
     fn memory_all_grows_by_appending_and_last_n_windows() {
-        let mut all = Conversation::new("sys".into(), &[demo()], Memory::All);
+        let mut all = Conversation::new("sys".into(), &[demo()], Memory::All, Numbers::Paper);
         let mut last = Conversation::new(
             "sys".into(),
             &[demo()],
             Memory::Last(NonZeroUsize::new(2).unwrap()),
+            Numbers::Paper,
         );
         let mut previous = all.request();
         assert_eq!(previous.len(), 3);
@@ -545,6 +491,7 @@ mod tests {
             "sys".into(),
             &[demo()],
             Memory::Last(NonZeroUsize::new(n).unwrap()),
+            Numbers::Paper,
         );
         let mut previous: Option<Vec<Message>> = None;
         let mut extensions = 0;

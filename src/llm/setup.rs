@@ -22,13 +22,13 @@ pub fn session(
     backend: Box<dyn ChatBackend>,
 ) -> Result<LlmSession, LlmError> {
     let sections = PromptSections::load(prompts)?;
-    let system = render_system(&sections, facts)?;
+    let system = render_system(&sections, facts, llm.numbers)?;
     let demos_path = prompts
         .demos
         .as_deref()
         .ok_or(LlmError::PromptMissing { key: "demos" })?;
     let demos = demos::load(demos_path)?;
-    let conversation = Conversation::new(system, &demos, llm.memory);
+    let conversation = Conversation::new(system, &demos, llm.memory, llm.numbers);
     Ok(LlmSession::new(conversation, backend, llm.repairs))
 }
 

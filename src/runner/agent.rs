@@ -11,7 +11,8 @@ use super::emitter::Emitter;
 use super::events::{ParseResult, RunEventKind};
 use crate::llm::{
     self, Cancel, ChatBackend, ChatContext, ChatReply, LlmConfig, LlmError, LlmSession, Message,
-    OpenAiClient, PromptsConfig, Provider, ReplayBackend, TaskFacts, Usage, prompt,
+    Numbers, OpenAiClient, PromptsConfig, Provider, ReplayBackend, TaskFacts, Usage,
+    numbers::action_message,
 };
 use crate::sim::{ACTION_SCALE, TaskKind, TaskSpec, expert_action};
 use crate::types::{Action, Feedback};
@@ -38,6 +39,8 @@ pub type StepFeedback = Arc<Mutex<Option<Feedback>>>;
 pub struct ScriptedBackend {
     pub task: TaskKind,
     pub feedback: StepFeedback,
+    /// The format of its replies.
+    pub numbers: Numbers,
 }
 
 impl ChatBackend for ScriptedBackend {
@@ -53,7 +56,7 @@ impl ChatBackend for ScriptedBackend {
         let feedback =
             step.expect("the runner sets the step's feedback before asking the oracle backend");
         Ok(ChatReply {
-            text: prompt::action_message(&expert_action(self.task, &feedback)),
+            text: action_message(&expert_action(self.task, &feedback), self.numbers),
             usage: Usage::default(),
             timings: None,
         })
@@ -69,6 +72,7 @@ pub fn backend(
     task: &TaskSpec,
     cancel: Cancel,
 ) -> Result<(Box<dyn ChatBackend>, Option<StepFeedback>), LlmError> {
+    let numbers = llm.numbers;
     Ok(match llm.provider {
         Provider::Openai => (
             Box::new(OpenAiClient::from_llm(llm)?.with_cancel(cancel)),
@@ -82,6 +86,7 @@ pub fn backend(
             let backend = ScriptedBackend {
                 task: kind,
                 feedback: feedback.clone(),
+                numbers,
             };
             (Box::new(backend), Some(feedback))
         }
@@ -89,8 +94,8 @@ pub fn backend(
             let path = llm.replay.as_deref().ok_or(LlmError::ReplayMissing)?;
             (Box::new(ReplayBackend::open(path)?), None)
         }
-        Provider::Feedback => (Box::new(crate::llm::FeedbackBackend), None),
-        Provider::Still => (Box::new(crate::llm::StillBackend), None),
+        Provider::Feedback => (Box::new(crate::llm::FeedbackBackend { numbers }), None),
+        Provider::Still => (Box::new(crate::llm::StillBackend { numbers }), None),
     })
 }
 

@@ -248,6 +248,7 @@ pub(crate) fn enum_values(key: &str) -> Option<Vec<String>> {
         "task.goal_axis" => GoalAxis::spellings(),
         "llm.provider" => llm::Provider::spellings(),
         "llm.constrain" => Constrain::spellings(),
+        "llm.numbers" => llm::Numbers::spellings(),
         "cost.ramp" => RampKind::spellings(),
         "cost.curvature" => Curvature::spellings(),
         "lqr.init" => InitKind::spellings(),

@@ -54,8 +54,10 @@ use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
 
 use super::LlmError;
 use super::backend::{ChatBackend, ChatContext, ChatReply, Usage};
+use super::config::Numbers;
+use super::numbers::action_message;
 use super::parse::{ParseOutcome, parse_reply};
-use super::prompt::{DEMO_HEADER_START, Message, Role, action_message};
+use super::prompt::{DEMO_HEADER_START, Message, Role};
 
 /// An action `[dx, dy, dz, grip]`, each in [-1, 1] (the simulator's
 /// action type, named here so the provider needs nothing of `sim`).
@@ -102,9 +104,12 @@ pub struct Live {
     pub actions: Vec<Action>,
 }
 
-/// The `feedback` provider.
+/// The `feedback` provider. It replies in the conversation's number
+/// format, as its demonstrations show it.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct FeedbackBackend;
+pub struct FeedbackBackend {
+    pub numbers: Numbers,
+}
 
 impl ChatBackend for FeedbackBackend {
     fn name(&self) -> &'static str {
@@ -117,7 +122,7 @@ impl ChatBackend for FeedbackBackend {
         _ctx: &ChatContext<'_>,
     ) -> Result<ChatReply, LlmError> {
         Ok(ChatReply {
-            text: action_message(&feedback_action(messages)),
+            text: action_message(&feedback_action(messages), self.numbers),
             usage: Usage::default(),
             timings: None,
         })

@@ -6,7 +6,8 @@
 use super::*;
 use crate::llm::Memory;
 use crate::llm::demos::DemoStep;
-use crate::llm::prompt::{Conversation, demo_header, state_message};
+use crate::llm::numbers::state_message;
+use crate::llm::prompt::{Conversation, demo_header};
 
 fn system(axis: &str) -> Message {
     Message::system(format!(
@@ -19,7 +20,15 @@ fn system(axis: &str) -> Message {
 }
 
 fn state(goal: f64, reach: f64) -> String {
-    state_message(&[0.1; 14], -reach, goal, reach, goal <= 0.02, None)
+    state_message(
+        &[0.1; 14],
+        -reach,
+        goal,
+        reach,
+        goal <= 0.02,
+        None,
+        Numbers::Paper,
+    )
 }
 
 fn demos(n: usize, reach: f64) -> Vec<DemoStep> {
@@ -40,7 +49,13 @@ fn demos(n: usize, reach: f64) -> Vec<DemoStep> {
 /// System, the demos as the conversation renders them, then `live`
 /// alternating user / assistant.
 fn request(axis: &str, demo_steps: &[DemoStep], live: &[&str]) -> Vec<Message> {
-    let mut out = Conversation::new(system(axis).content, demo_steps, Memory::All).request();
+    let mut out = Conversation::new(
+        system(axis).content,
+        demo_steps,
+        Memory::All,
+        Numbers::Paper,
+    )
+    .request();
     for (i, text) in live.iter().enumerate() {
         out.push(if i % 2 == 0 {
             Message::user(*text)
@@ -52,7 +67,7 @@ fn request(axis: &str, demo_steps: &[DemoStep], live: &[&str]) -> Vec<Message> {
 }
 
 fn reply(messages: &[Message]) -> String {
-    action_message(&feedback_action(messages))
+    action_message(&feedback_action(messages), Numbers::Paper)
 }
 
 #[test]
@@ -62,7 +77,7 @@ fn the_demonstrations_open_with_their_length() {
     assert_eq!(m.len(), 1 + 6);
     assert_eq!(
         m[1].content,
-        format!("{}\n{}", demo_header(3), d[0].user_message())
+        format!("{}\n{}", demo_header(3), d[0].user_message(Numbers::Paper))
     );
     assert!(demo_header(3).starts_with(DEMO_HEADER_START));
     assert!(m[3].content.starts_with("state = ["));
