@@ -54,8 +54,8 @@ start() {
     return
   fi
   install
-  # -t 1: generation on two threads is no faster here (it is slower with
-  # the other core busy).
+  # -t 1: two generation threads gain 8 % on an idle machine and are
+  # several times slower with the other core busy (tests, sweeps).
   # -c 16384: capped at the model's 8192; the five sections and the 20 demo
   # steps take ~4,500 tokens (~3,800 with llm.numbers = "compact") and the
   # conversation grows by ~180 (~150) a step.
