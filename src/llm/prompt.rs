@@ -453,10 +453,16 @@ mod tests {
     fn shipped_examples_follow_llm_numbers() {
         let sections = PromptSections::shipped(Path::new("prompts"), "button-press").unwrap();
         let paper = render_system(&sections, &facts("button-press"), Numbers::Paper).unwrap();
-        assert!(paper.contains("\"action = [0.22, 0.33, 0.56, 0.01]\""), "{paper}");
+        assert!(
+            paper.contains("\"action = [0.22, 0.33, 0.56, 0.01]\""),
+            "{paper}"
+        );
         assert!(paper.contains("successRate = 0.000\""), "{paper}");
         let compact = render_system(&sections, &facts("button-press"), Numbers::Compact).unwrap();
-        assert!(compact.contains("\"action = [0.22,0.33,0.56,0.01]\""), "{compact}");
+        assert!(
+            compact.contains("\"action = [0.22,0.33,0.56,0.01]\""),
+            "{compact}"
+        );
         assert!(compact.contains("\"state = [2.027,-0.567,"), "{compact}");
         assert!(compact.contains("successRate = 0\""), "{compact}");
         assert!(!compact.contains("0.000]") && compact.len() < paper.len());
