@@ -27,6 +27,16 @@ fn crto(out: &Path, args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `crto run workflows/button-press-lcct.toml` (LCCT: the LLM phase alone)
+/// with these `--set` overrides.
+fn lcct(out: &Path, sets: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", "workflows/button-press-lcct.toml"];
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    crto(out, &args)
+}
+
 fn server_is_up() {
     let up = std::net::TcpStream::connect("127.0.0.1:8080").is_ok();
     assert!(
@@ -87,18 +97,13 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
     server_is_up();
     // LCCT for 20 steps: the LLM phase alone, with the grammar.
     let out = tempfile::tempdir().unwrap();
-    let run = crto(
+    let run = lcct(
         out.path(),
         &[
-            "run",
-            "workflows/button-press-lcct.toml",
-            "--set",
             "task.horizon=20",
-            "--set",
             "llm.constrain=\"grammar\"",
             // The paper's memory: the conversation only grows, so every
             // call after the first is a cache hit but for the newest step.
-            "--set",
             "llm.memory=\"all\"",
         ],
     );
@@ -176,20 +181,13 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
     // Replay: the same LLM phase again from llm.jsonl, without the network.
     let again = tempfile::tempdir().unwrap();
     let replay_from = dir.join("llm.jsonl");
-    let run = crto(
+    let run = lcct(
         again.path(),
         &[
-            "run",
-            "workflows/button-press-lcct.toml",
-            "--set",
             "task.horizon=20",
-            "--set",
             "llm.memory=\"all\"",
-            "--set",
             "llm.provider=\"replay\"",
-            "--set",
             &format!("llm.replay=\"{}\"", replay_from.display()),
-            "--set",
             "llm.base_url=\"http://127.0.0.1:9/v1\"",
         ],
     );
@@ -218,16 +216,9 @@ fn the_compact_format_is_sent_answered_and_shorter() {
     server_is_up();
     let first_prompt = |numbers: &str| {
         let out = tempfile::tempdir().unwrap();
-        let run = crto(
+        let run = lcct(
             out.path(),
-            &[
-                "run",
-                "workflows/button-press-lcct.toml",
-                "--set",
-                "task.horizon=2",
-                "--set",
-                &format!("llm.numbers=\"{numbers}\""),
-            ],
+            &["task.horizon=2", &format!("llm.numbers=\"{numbers}\"")],
         );
         assert_ok(&run);
         let records = records(&only_run_dir(&out.path().join("runs")));
@@ -268,18 +259,12 @@ fn unconstrained_replies_are_repaired_or_fall_back_and_are_counted() {
     let no_demos = out.path().join("no-demos.jsonl");
     std::fs::write(&no_demos, "").unwrap();
     let demos = format!("prompts.demos=\"{}\"", no_demos.display());
-    let run = crto(
+    let run = lcct(
         out.path(),
         &[
-            "run",
-            "workflows/button-press-lcct.toml",
-            "--set",
             "task.horizon=3",
-            "--set",
             "llm.constrain=\"none\"",
-            "--set",
             "llm.repairs=1",
-            "--set",
             &demos,
         ],
     );

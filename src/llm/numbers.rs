@@ -226,40 +226,34 @@ mod tests {
         state
     }
 
+    /// The paper's format writes eq. 6 at 3 decimals; the compact one drops
+    /// the spaces and the digits that do not matter.
     #[test]
-    fn paper_format_is_eq_6_at_three_decimals() {
-        let m = state_message(&state(), -0.0564, 0.2, 0.05649, false, None, Numbers::Paper);
-        assert_eq!(
-            m,
-            "state = [2.027, -0.567, 0.000, 0.000, 0.000, 0.000, 0.000, -4.036, 0.000, 0.000, 0.000, 0.000, 0.000, 0.000], \
-             reward = -0.056, goalDist = 0.200, reachDist = 0.056, successRate = 0.000"
-        );
-        assert_eq!(
-            action_message(&[0.22, -0.33, 1.0, -0.0001], Numbers::Paper),
-            "action = [0.220, -0.330, 1.000, 0.000]"
-        );
-    }
-
-    #[test]
-    fn compact_format_drops_spaces_and_the_digits_that_do_not_matter() {
-        let m = state_message(
-            &state(),
-            -0.0564,
-            0.2,
-            0.05649,
-            true,
-            None,
-            Numbers::Compact,
-        );
-        assert_eq!(
-            m,
-            "state = [2.027,-0.567,0.000,0.000,0.000,0.000,0.000,-4.04,0.00,0.00,0.00,0.00,0.00,0.00], \
-             reward = -0.056, goalDist = 0.200, reachDist = 0.056, successRate = 1"
-        );
-        assert_eq!(
-            action_message(&[0.224, -0.335, 1.0, -0.001], Numbers::Compact),
-            "action = [0.22,-0.34,1.00,0.00]"
-        );
+    fn each_format_writes_the_state_turn_and_the_action() {
+        let cases = [
+            (
+                Numbers::Paper,
+                false,
+                "state = [2.027, -0.567, 0.000, 0.000, 0.000, 0.000, 0.000, -4.036, 0.000, 0.000, \
+                 0.000, 0.000, 0.000, 0.000], reward = -0.056, goalDist = 0.200, reachDist = 0.056, \
+                 successRate = 0.000",
+                [0.22, -0.33, 1.0, -0.0001],
+                "action = [0.220, -0.330, 1.000, 0.000]",
+            ),
+            (
+                Numbers::Compact,
+                true,
+                "state = [2.027,-0.567,0.000,0.000,0.000,0.000,0.000,-4.04,0.00,0.00,0.00,0.00,\
+                 0.00,0.00], reward = -0.056, goalDist = 0.200, reachDist = 0.056, successRate = 1",
+                [0.224, -0.335, 1.0, -0.001],
+                "action = [0.22,-0.34,1.00,0.00]",
+            ),
+        ];
+        for (numbers, success, state_turn, action, reply) in cases {
+            let m = state_message(&state(), -0.0564, 0.2, 0.05649, success, None, numbers);
+            assert_eq!(m, state_turn);
+            assert_eq!(action_message(&action, numbers), reply);
+        }
     }
 
     #[test]
