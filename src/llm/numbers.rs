@@ -28,7 +28,7 @@ fn fixed(v: f64, decimals: usize) -> String {
 }
 
 /// Formats a float at 3 decimals, never as `-0.000`.
-pub fn fmt3(v: f64) -> String {
+fn fmt3(v: f64) -> String {
     fixed(v, 3)
 }
 
