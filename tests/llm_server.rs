@@ -169,7 +169,12 @@ fn a_constrained_llm_phase_on_button_press_then_its_exact_replay() {
         .iter()
         .filter_map(|r| r["timings"]["draft_n_accepted"].as_u64())
         .sum();
-    assert!(accepted > 0, "no drafted token was accepted");
+    assert!(
+        accepted > 0,
+        "no drafted token was accepted: the server on 127.0.0.1:8080 runs without \
+         speculative decoding, so it is not the one scripts/llm-server.sh starts; stop it \
+         (scripts/llm-server.sh stop, or kill the process holding the port) and run again"
+    );
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert_eq!(events.matches("\"type\":\"llm_replied\"").count(), 20);
     assert_no_secret(&dir);
